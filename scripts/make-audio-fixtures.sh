@@ -36,24 +36,24 @@ rm -f "$OUT"/*.wav "$OUT"/fixtures.json
 # speech is normalised to a -6 dBFS peak and fixtures.json records the resulting speech-to-noise
 # ratio, RMS over the speech alone)
 PHRASES=$(cat <<'EOF'
-good_job|good job|1|en-us|170|none
-perfect|perfect|1|en-gb|160|none
-great_keep_going|great, keep going|1|en-us+f3|175|none
-yes_thats_right|yes, that's right|1|en-gb-scotland|165|none
-nice_work|nice work|1|en-us+m3|150|white:0.02
-well_done|well done|1|en-gb|180|none
-excellent|excellent|1|en-us|140|pink:0.04
-no_wrong_way|no, wrong way|-1|en-us+f3|160|none
-terrible|terrible|-1|en-us|170|none
-bad_move|bad move|-1|en-gb|155|white:0.07
-stop_thats_wrong|stop, that's wrong|-1|en-us+m3|175|none
-no_not_like_that|no, not like that|-1|en-gb-scotland|165|none
-awful|awful|-1|en-us+f3|150|pink:0.12
-that_was_bad|that was bad|-1|en-us|170|none
-go_left|go left|0|en-gb|170|none
-go_right|go right|0|en-us+f3|170|white:0.02
-move_up|move up|0|en-us|160|none
-turn_around|turn around|0|en-gb-scotland|165|none
+good_job|good job|1|en-gb-x-rp|140|none
+perfect|perfect|1|en-gb|140|none
+great_keep_going|great, keep going|1|en-gb|140|none
+yes_thats_right|yes, that's right|1|en-gb-x-rp|140|none
+nice_work|nice work|1|en-gb|140|white:0.02
+well_done|well done|1|en-gb-x-rp|140|none
+excellent|excellent|1|en-gb|140|pink:0.04
+no_wrong_way|no, wrong way|-1|en-gb-x-rp|140|none
+terrible|terrible|-1|en-gb-x-rp|140|none
+bad_move|bad move|-1|en-us|140|white:0.04
+stop_thats_wrong|stop, that's wrong|-1|en-gb|140|none
+no_not_like_that|no, not like that|-1|en-gb|140|none
+awful|awful|-1|en-us|140|pink:0.06
+that_was_bad|that was bad|-1|en-gb-x-rp|140|none
+go_left|go left|0|en-gb-x-rp|140|none
+go_right|go right|0|en-gb|140|white:0.02
+move_up|move up|0|en-gb|140|none
+turn_around|turn around|0|en-gb|140|none
 EOF
 )
 

@@ -84,7 +84,6 @@ fn installed_models_verify() {
 }
 
 #[test]
-#[ignore = "open: Whisper loops on a short noisy fixture (nice_work_whitenoise.wav), the runaway guard stops it and the command then exits non-zero; run with --ignored"]
 fn at_least_90_percent_of_the_phrase_fixtures_are_word_exact() {
     models();
     let phrases: Vec<Value> = fixtures()
@@ -153,7 +152,6 @@ fn recorded_human_speech_has_a_word_error_rate_below_10_percent() {
 }
 
 #[test]
-#[ignore = "open: Whisper loops on a short noisy fixture (nice_work_whitenoise.wav), the runaway guard stops it and the command then exits non-zero; run with --ignored"]
 fn replayed_speech_becomes_feedback_at_each_onset_with_the_right_sign() {
     models();
     let output = tamer_lab(&[

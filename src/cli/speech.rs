@@ -28,6 +28,9 @@ pub struct WhisperArgs {
     /// Encoder context in frames of 20 ms: a number (at least 512 recommended) or `full`.
     #[arg(long, default_value = "512", value_parser = parse_audio_ctx)]
     pub audio_ctx: AudioContext,
+    /// Transcribe without the initial prompt that says the words are feedback to a robot.
+    #[arg(long)]
+    pub no_prompt: bool,
 }
 
 impl WhisperArgs {
@@ -36,6 +39,7 @@ impl WhisperArgs {
         TranscriberConfig {
             threads: self.threads,
             audio_ctx: self.audio_ctx,
+            feedback_prompt: !self.no_prompt,
             ..TranscriberConfig::default()
         }
     }

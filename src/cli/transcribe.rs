@@ -23,11 +23,25 @@ pub struct TranscribeArgs {
 pub fn run(args: TranscribeArgs) -> anyhow::Result<()> {
     let models = ModelsDir::resolve(args.whisper.models_dir.clone());
     let mut transcriber = Transcriber::installed(&models, args.whisper.config())?;
+    let mut failed = 0;
     for file in &args.files {
-        let audio = tamer_audio::load_wav(file)?;
-        let transcript = transcriber
-            .transcribe(&audio.samples)
-            .with_context(|| format!("transcribing {}", file.display()))?;
+        // One bad or runaway file is reported and the batch goes on.
+        let outcome = tamer_audio::load_wav(file)
+            .map_err(anyhow::Error::from)
+            .and_then(|audio| {
+                let transcript = transcriber
+                    .transcribe(&audio.samples)
+                    .with_context(|| format!("transcribing {}", file.display()))?;
+                Ok((audio, transcript))
+            });
+        let (audio, transcript) = match outcome {
+            Ok(done) => done,
+            Err(error) => {
+                eprintln!("error: {error:#}");
+                failed += 1;
+                continue;
+            }
+        };
         let words = spoken_words(&transcript.text);
         if args.json {
             let record = serde_json::json!({
@@ -43,6 +57,12 @@ pub fn run(args: TranscribeArgs) -> anyhow::Result<()> {
         } else {
             println!("{}: {words}", file.display());
         }
+    }
+    if failed > 0 {
+        anyhow::bail!(
+            "{failed} of {} files could not be transcribed",
+            args.files.len()
+        );
     }
     Ok(())
 }

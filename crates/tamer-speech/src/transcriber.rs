@@ -2,13 +2,18 @@
 //!
 //! The model is loaded once and kept warm with one decoding state, so each utterance pays only
 //! for the encoder and the decoder. Settings, and why:
-//! - greedy decoding, English, no timestamps, one segment, no temperature fallback: the
-//!   utterances are short commands and praise, and every fallback re-decodes (slow);
+//! - greedy decoding, English, no timestamps, one segment, with Whisper's own temperature
+//!   fallback: whisper.cpp marks a decode as failed when its tokens' entropy falls below 2.4
+//!   (a phrase said over and over, the loop short noisy clips fall into) or its mean
+//!   log-probability below -1 on a clip that is not silent, and re-decodes it at temperature
+//!   0.2, 0.4, ... (the encoder is not rerun). Most utterances pass at temperature 0;
 //! - `audio_ctx` ([`AudioContext`]): the encoder normally runs on 30 s (1500 frames) however
 //!   short the clip. A fixed, smaller context is 3-4x faster; sizing it to the clip makes the
 //!   decoder loop, and audio past `audio_ctx / 50` s is dropped, so the default is a fixed 512
 //!   (10.24 s) for every utterance that fits with half a second to spare, else the full context;
-//! - a guard against runaway decoding: at most `24 + 8 x seconds` text tokens and a wall-clock
+//! - [`FEEDBACK_PROMPT`] as the initial prompt (the words are feedback to a robot);
+//! - a guard against runaway decoding: at most `40 + 8 x seconds` text tokens (more than the
+//!   32 that the entropy check needs, so a loop is caught and re-decoded first) and a wall-clock
 //!   limit ([`TranscriberConfig::max_decode`]); either ends in [`SpeechError::Runaway`].
 use std::ffi::c_void;
 use std::io::Read;
@@ -31,6 +36,12 @@ pub const FRAMES_PER_SECOND: f64 = 50.0;
 pub const FULL_AUDIO_CTX: u32 = 1500;
 /// whisper.cpp skips input shorter than this; shorter clips are padded with silence.
 const MIN_SAMPLES: usize = SAMPLE_RATE + SAMPLE_RATE / 20;
+
+/// Whisper's initial prompt: the setting the words come from. It steers tiny.en towards
+/// short spoken feedback; on the committed synthetic phrases it turned "uh, full" into
+/// "awful" and "Stop, I'm strong" into "Stop, that's wrong" (17 of 18 word-exact instead
+/// of 15), and on the recorded human read speech it cost one dropped word in 92.
+pub const FEEDBACK_PROMPT: &str = "Spoken feedback to a robot that is learning a task.";
 
 /// How much of the encoder's context to run (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -63,7 +74,9 @@ impl AudioContext {
 /// Transcriber settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TranscriberConfig {
-    /// Threads for whisper.cpp; on 2 cores one is faster whenever anything else is busy.
+    /// Threads for whisper.cpp. The default is one: ggml's worker threads spin while they
+    /// wait for each other, and on 2 cores shared with the learner, the GUI or another
+    /// process two threads were slower than one, at worst stalling for a minute.
     pub threads: usize,
     /// Encoder context policy.
     pub audio_ctx: AudioContext,
@@ -71,14 +84,17 @@ pub struct TranscriberConfig {
     /// generous, so that a busy machine is not mistaken for a loop (the token cap
     /// stops repetition loops first).
     pub max_decode: Duration,
+    /// Give Whisper [`FEEDBACK_PROMPT`] as its initial prompt.
+    pub feedback_prompt: bool,
 }
 
 impl Default for TranscriberConfig {
     fn default() -> Self {
         Self {
-            threads: 2,
+            threads: 1,
             audio_ctx: AudioContext::DEFAULT,
             max_decode: Duration::from_secs(60),
+            feedback_prompt: true,
         }
     }
 }
@@ -106,8 +122,45 @@ impl Transcript {
     }
 }
 
-/// The text with Whisper's non-speech annotations (`[..]`, `(..)`, `*..*`) removed.
+/// The text with Whisper's non-speech annotations (`[..]`, `(..)`, `*..*`) removed and
+/// a sentence that Whisper repeated back to back kept once.
+///
+/// Whisper tiny.en often writes a short clip's only sentence two or three times
+/// ("Perfect. Perfect."), a known hallucination on clips much shorter than its 30 s window;
+/// a speaker who really repeats a word within one sentence ("good, good, good") is kept.
 pub fn spoken_words(text: &str) -> String {
+    collapse_repeated_sentences(&without_annotations(text))
+}
+
+/// Splits after `.`, `!` and `?` and drops each sentence equal (ignoring case and
+/// punctuation) to the one before it.
+fn collapse_repeated_sentences(text: &str) -> String {
+    let key = |sentence: &str| -> String {
+        sentence
+            .chars()
+            .filter(|c| c.is_alphanumeric() || c.is_whitespace())
+            .flat_map(char::to_lowercase)
+            .collect::<String>()
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let mut kept: Vec<&str> = Vec::new();
+    let mut previous = String::new();
+    for sentence in text.split_inclusive(['.', '!', '?']) {
+        let sentence = sentence.trim();
+        let this = key(sentence);
+        if sentence.is_empty() || (!this.is_empty() && this == previous) {
+            continue;
+        }
+        previous = this;
+        kept.push(sentence);
+    }
+    kept.join(" ")
+}
+
+/// The text without Whisper's non-speech annotations, whitespace normalised.
+fn without_annotations(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     let mut closing: Option<char> = None;
     for c in text.chars() {
@@ -244,7 +297,7 @@ impl Transcriber {
             samples
         };
         let audio_ctx = self.config.audio_ctx.frames_for(seconds);
-        let max_tokens = 24 + (8.0 * seconds).ceil() as usize;
+        let max_tokens = 40 + (8.0 * seconds).ceil() as usize;
         let deadline = Deadline(started + self.config.max_decode);
 
         let mut params = FullParams::new(SamplingStrategy::Greedy { best_of: 1 });
@@ -261,8 +314,12 @@ impl Transcriber {
         params.set_suppress_blank(true);
         params.set_suppress_nst(true);
         params.set_temperature(0.0);
-        params.set_temperature_inc(0.0);
+        params.set_temperature_inc(0.2);
+        params.set_entropy_thold(2.4);
         params.set_audio_ctx(audio_ctx as i32);
+        if self.config.feedback_prompt {
+            params.set_initial_prompt(FEEDBACK_PROMPT);
+        }
         params.set_max_tokens(max_tokens as i32);
         // SAFETY: `past_deadline` only reads the `Deadline`, which outlives the `full` call.
         unsafe {
@@ -342,5 +399,21 @@ mod tests {
         assert_eq!(spoken_words("*music* "), "");
         assert_eq!(spoken_words("..."), "");
         assert_eq!(spoken_words("[Music] Go left."), "Go left.");
+    }
+
+    #[test]
+    fn a_sentence_repeated_back_to_back_is_kept_once() {
+        assert_eq!(spoken_words("Perfect. Perfect. Perfect."), "Perfect.");
+        assert_eq!(spoken_words("Go right. go right!"), "Go right.");
+        assert_eq!(spoken_words("Good, good, good."), "Good, good, good.");
+        assert_eq!(
+            spoken_words("No wrong way. Perfect. Go left."),
+            "No wrong way. Perfect. Go left."
+        );
+        assert_eq!(
+            spoken_words("Nice work. No. Nice work."),
+            "Nice work. No. Nice work."
+        );
+        assert_eq!(spoken_words("Well done"), "Well done");
     }
 }
