@@ -8,6 +8,7 @@ mod models;
 mod score;
 mod simulate;
 mod speech;
+mod study;
 mod train_sentiment;
 mod transcribe;
 
@@ -40,6 +41,9 @@ enum Command {
     /// Speech benchmarks (accuracy and latency).
     #[command(subcommand)]
     Speech(speech::SpeechCommand),
+    /// The user study: plan orders, run or resume a session headless, export the data.
+    #[command(subcommand)]
+    Study(study::StudyCommand),
 }
 
 /// Runs the parsed command.
@@ -53,5 +57,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Transcribe(args) => transcribe::run(args),
         Command::Listen(args) => listen::run(args),
         Command::Speech(command) => speech::run(command),
+        Command::Study(command) => study::run(command),
     }
 }

@@ -40,6 +40,8 @@
 
 pub mod clock;
 mod error;
+pub mod export;
+pub mod headless;
 pub mod order;
 pub mod protocol;
 pub mod record;
@@ -47,13 +49,16 @@ pub mod session;
 
 pub use clock::{Clock, SystemClock, VirtualClock};
 pub use error::StudyError;
+pub use headless::{RunSummary, Script, ScriptError, run_script};
 pub use order::{OrderPolicy, PlanRow, participant_id, participant_number, williams_square};
 pub use protocol::{
     ConditionSpec, Domain, Evaluation, MicrophoneMode, Pauses, Practice, PracticeUnit, Protocol,
     QuestionnaireSchedule, Texts, TrainingBudget, load_protocol_dir,
 };
-pub use record::{Event, FeedbackSource, LogContents, Record, SessionLog, log_path, read_log};
+pub use record::{
+    Durability, Event, FeedbackSource, LogContents, Record, SessionLog, log_path, read_log,
+};
 pub use session::{
-    Block, ExperimenterCommand, Input, Outcome, Screen, Session, Stage, Status, UtteranceEvent,
-    View, stages, step,
+    Block, ExperimenterCommand, Input, Outcome, Screen, Session, ShownStep, Stage, Status,
+    UtteranceEvent, View, stages, step, superseded,
 };

@@ -104,7 +104,8 @@ pub enum Event {
         /// Whether the episode ended with this step.
         done: bool,
     },
-    /// An episode ended.
+    /// An episode ended. This is the learner's checkpoint: a resumed session restores the
+    /// learner by replaying its inputs logged up to here and continues with the next episode.
     EpisodeEnded {
         /// The block's condition (`None` in practice).
         condition: Option<Condition>,
@@ -114,6 +115,10 @@ pub enum Event {
         episode_return: f64,
         /// Its length in steps.
         steps: u32,
+        /// Training seconds of the block used so far (what the time budget counts), so a
+        /// resumed block keeps its budget. Absent in logs written before it was added.
+        #[serde(default)]
+        training_seconds: f64,
     },
     /// A feedback key was pressed.
     Key {
@@ -124,6 +129,32 @@ pub enum Event {
     SpeechStarted {
         /// Onset, seconds on the session clock.
         onset: f64,
+    },
+    /// An utterance was heard but gives no feedback (no words in it, or the transcriber
+    /// failed on it); a speaking halt ends here.
+    UtteranceDiscarded {
+        /// Speech onset.
+        onset: f64,
+        /// Speech end.
+        end: f64,
+        /// Why, e.g. `no words`.
+        reason: String,
+    },
+    /// The learner of a resumed training block was rebuilt from the log: the logged steps
+    /// and feedback up to the block's last completed episode were fed to a fresh learner
+    /// with the block's seed, so it is the learner as it was at that episode's end.
+    LearnerRestored {
+        /// Index in the stage list.
+        stage: usize,
+        /// Completed episodes restored; training continues with this episode number.
+        episodes: u32,
+        /// Agent steps replayed.
+        replayed_steps: u64,
+        /// Feedback events replayed.
+        replayed_feedback: u64,
+        /// Replayed steps whose action the restored learner chose differently from the log
+        /// (0 when the restore is exact; the logged action is what is recorded either way).
+        mismatched_actions: u64,
     },
     /// An utterance was transcribed and scored.
     UtteranceScored {
@@ -209,8 +240,13 @@ pub enum Event {
 pub struct Record {
     /// 0, 1, 2, ... without gaps, across resumes.
     pub seq: u64,
-    /// Seconds on the session clock.
+    /// Seconds on the session clock (monotonic; a resumed session continues from the
+    /// last logged time).
     pub time: f64,
+    /// Wall-clock time it was written, seconds since the Unix epoch (0 in logs written
+    /// before it was added).
+    #[serde(default)]
+    pub wall: f64,
     /// What happened.
     #[serde(flatten)]
     pub event: Event,
@@ -270,12 +306,32 @@ pub fn read_log(path: &Path) -> Result<LogContents, StudyError> {
     })
 }
 
+/// When the log is forced to disk (fsync). Every event is written whole with one `write`
+/// as it happens either way, so a killed process (SIGKILL, a panic) loses at most the event
+/// in flight; the policy only decides what an operating-system crash or power cut can lose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Durability {
+    /// fsync after every event: a power cut loses at most the event in flight. For sessions
+    /// with people (about 20 events a second, each fsync a few milliseconds).
+    #[default]
+    EveryEvent,
+    /// fsync when this long has passed since the last one, and always at stage ends and the
+    /// session's end: a power cut loses at most that much. For headless runs on a virtual
+    /// clock, which write thousands of events a second.
+    Grouped {
+        /// The longest stretch of events not yet forced to disk.
+        max_wait: std::time::Duration,
+    },
+}
+
 /// The writer of one participant's log.
 #[derive(Debug)]
 pub struct SessionLog {
     path: PathBuf,
     file: File,
     next_seq: u64,
+    durability: Durability,
+    last_sync: std::time::Instant,
 }
 
 /// The log path for a participant.
@@ -311,6 +367,8 @@ impl SessionLog {
             path: path.to_owned(),
             file,
             next_seq: 0,
+            durability: Durability::EveryEvent,
+            last_sync: std::time::Instant::now(),
         })
     }
 
@@ -356,29 +414,57 @@ impl SessionLog {
                 path: path.to_owned(),
                 file,
                 next_seq,
+                durability: Durability::EveryEvent,
+                last_sync: std::time::Instant::now(),
             },
             contents.records,
             torn,
         ))
     }
 
-    /// Appends one event as a whole line, then flushes and fsyncs it.
+    /// Sets when the log is forced to disk (default: after every event).
+    pub fn set_durability(&mut self, durability: Durability) {
+        self.durability = durability;
+    }
+
+    /// Forces everything written so far to disk.
+    pub fn sync(&mut self) -> Result<(), StudyError> {
+        self.file.sync_data().map_err(|source| StudyError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        self.last_sync = std::time::Instant::now();
+        Ok(())
+    }
+
+    /// Appends one event as a whole line with a single write, then forces it to disk as the
+    /// [`Durability`] says (by default at once).
     pub fn append(&mut self, time: f64, event: Event) -> Result<Record, StudyError> {
+        let wall = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
         let record = Record {
             seq: self.next_seq,
             time,
+            wall,
             event,
         };
         let mut line = serde_json::to_vec(&record).expect("events serialise");
         line.push(b'\n');
         self.file
             .write_all(&line)
-            .and_then(|()| self.file.sync_data())
             .map_err(|source| StudyError::Io {
                 path: self.path.clone(),
                 source,
             })?;
         self.next_seq += 1;
+        let due = match self.durability {
+            Durability::EveryEvent => true,
+            Durability::Grouped { max_wait } => self.last_sync.elapsed() >= max_wait,
+        };
+        if due {
+            self.sync()?;
+        }
         Ok(record)
     }
 

@@ -12,7 +12,7 @@
 
 use crate::clock::Clock;
 use crate::protocol::{PracticeUnit, Protocol};
-use crate::record::{Event, FeedbackSource, Record, SessionLog, log_path};
+use crate::record::{Durability, Event, FeedbackSource, Record, SessionLog, log_path};
 use crate::{StudyError, participant_number};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -39,6 +39,30 @@ pub enum UtteranceEvent {
         /// Speech end.
         end: f64,
     },
+    /// The utterance gives no feedback: it held no words, or the transcriber failed on it.
+    /// Ends a speaking halt like [`UtteranceEvent::Scored`] does.
+    Discarded {
+        /// Speech onset.
+        onset: f64,
+        /// Speech end.
+        end: f64,
+        /// Why, for the log (e.g. `no words`).
+        reason: String,
+    },
+}
+
+/// One agent step as the participant saw it, for a simulated teacher watching the session
+/// (see [`Session::watch_steps`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShownStep {
+    /// The block's condition (`None` in practice).
+    pub condition: Option<Condition>,
+    /// Session time the step was shown.
+    pub time: f64,
+    /// The observation the action was chosen in.
+    pub observation: Vec<f64>,
+    /// The action taken.
+    pub action: usize,
 }
 
 /// What the experimenter can do at any time.
@@ -292,6 +316,127 @@ pub struct Session {
     problems: Option<String>,
     last_utterance: Option<(String, f64)>,
     ended: Option<Outcome>,
+    /// Session time minus the caller's clock: 0 for a new session; a resumed session
+    /// continues from its last logged time so the log and the learner's clock never go back.
+    time_offset: f64,
+    /// Steps kept for [`Session::take_shown_steps`], when watching.
+    shown: Option<Vec<ShownStep>>,
+}
+
+/// A training block's learner state recovered from the log (see [`Event::LearnerRestored`]).
+struct Restore {
+    inputs: Vec<LearnerInput>,
+    episodes: u32,
+    training_seconds: f64,
+}
+
+/// One logged call into the learner, in log order.
+enum LearnerInput {
+    Step {
+        time: f64,
+        observation: Vec<f64>,
+        action: usize,
+    },
+    Feedback(FeedbackEvent),
+}
+
+/// For every record, whether it belongs to a stretch of training that a resume threw away:
+/// the steps and feedback of an episode that was cut off by a crash and then trained again.
+/// Exports leave these out; the log keeps them (nothing is ever deleted).
+pub fn superseded(records: &[Record]) -> Vec<bool> {
+    let mut out = vec![false; records.len()];
+    let mut pending: Vec<usize> = Vec::new();
+    for (i, r) in records.iter().enumerate() {
+        match &r.event {
+            Event::StageStarted { .. } | Event::SessionResumed { .. } => {
+                for j in pending.drain(..) {
+                    out[j] = true;
+                }
+            }
+            Event::EpisodeEnded { .. } | Event::StageCompleted { .. } => pending.clear(),
+            Event::EnvStep { .. }
+            | Event::TrainingEnded { .. }
+            | Event::Evaluation { .. }
+            | Event::Feedback { .. }
+            | Event::Key { .. }
+            | Event::SpeechStarted { .. }
+            | Event::UtteranceScored { .. }
+            | Event::UtteranceDiscarded { .. }
+            | Event::Halted { .. }
+            | Event::Continued { .. }
+            | Event::Ignored { .. } => pending.push(i),
+            _ => {}
+        }
+    }
+    out
+}
+
+/// The learner inputs of stage `stage` up to its last completed episode, over every attempt.
+fn restore_point(records: &[Record], stage: usize) -> Option<Restore> {
+    let mut committed = Vec::new();
+    let mut pending = Vec::new();
+    let mut in_stage = false;
+    let mut last: Option<(u32, f64)> = None;
+    for r in records {
+        match &r.event {
+            Event::StageStarted { stage: s, .. } => {
+                pending.clear();
+                in_stage = *s == stage;
+            }
+            Event::SessionResumed { .. } => {
+                pending.clear();
+                in_stage = false;
+            }
+            Event::EnvStep {
+                observation,
+                action,
+                ..
+            } if in_stage => pending.push(LearnerInput::Step {
+                time: r.time,
+                observation: observation.clone(),
+                action: *action,
+            }),
+            Event::Feedback {
+                value,
+                feedback_time,
+                ..
+            } if in_stage => pending.push(LearnerInput::Feedback(FeedbackEvent {
+                value: *value,
+                time: *feedback_time,
+            })),
+            Event::EpisodeEnded {
+                episode,
+                training_seconds,
+                ..
+            } if in_stage => {
+                committed.append(&mut pending);
+                last = Some((episode + 1, *training_seconds));
+            }
+            _ => {}
+        }
+    }
+    last.map(|(episodes, training_seconds)| Restore {
+        inputs: committed,
+        episodes,
+        training_seconds,
+    })
+}
+
+/// Loads every form the session will show, by instrument id.
+fn load_instruments(
+    protocol: &Protocol,
+    order: &[Condition],
+) -> Result<BTreeMap<String, Instrument>, StudyError> {
+    let mut instruments = BTreeMap::new();
+    for stage in stages(protocol, order) {
+        if let Stage::Questionnaire { instrument, .. } = stage
+            && !instruments.contains_key(&instrument)
+        {
+            let loaded = protocol.instrument(&instrument)?;
+            instruments.insert(instrument, loaded);
+        }
+    }
+    Ok(instruments)
 }
 
 /// Mixes seeds (splitmix64 finaliser) so nearby inputs give unrelated seeds.
@@ -315,8 +460,12 @@ impl Session {
         let number = participant_number(participant)?;
         let order = protocol.order_for(number);
         let path = log_path(data_dir, &protocol.id, participant);
+        // Every form is read before the log exists: a broken file refuses the session
+        // without using up the participant id.
+        let instruments = load_instruments(&protocol, &order)?;
         let log = SessionLog::create(&path, participant)?;
-        let mut session = Self::assemble(protocol, participant, number, order, log)?;
+        let mut session =
+            Self::assemble(protocol, participant, number, order, instruments, log, 0.0);
         session.log(
             clock.now(),
             Event::SessionStarted {
@@ -328,12 +477,14 @@ impl Session {
                 order: session.order.clone(),
             },
         )?;
-        session.enter(0, clock)?;
+        session.enter(0, clock.now())?;
         Ok(session)
     }
 
-    /// Resumes an interrupted session at its first uncompleted stage (an interrupted
-    /// training block starts again with a fresh learner).
+    /// Resumes an interrupted session at its first uncompleted stage. An interrupted
+    /// training block continues after its last completed episode with the learner restored
+    /// from the log ([`Event::LearnerRestored`]); the session clock continues from the last
+    /// logged time.
     pub fn resume(
         protocol: Protocol,
         data_dir: &Path,
@@ -386,15 +537,31 @@ impl Session {
             })
             .max()
             .unwrap_or(0);
-        let mut session = Self::assemble(protocol, participant, number, order, log)?;
+        let last_time = records.last().map_or(0.0, |r| r.time);
+        let offset = (last_time - clock.now()).max(0.0);
+        let instruments = load_instruments(&protocol, &order)?;
+        let mut session = Self::assemble(
+            protocol,
+            participant,
+            number,
+            order,
+            instruments,
+            log,
+            offset,
+        );
+        let now = session.time(clock);
         session.log(
-            clock.now(),
+            now,
             Event::SessionResumed {
                 stage: next,
                 torn_bytes,
             },
         )?;
-        session.enter(next, clock)?;
+        let restore = match session.stages.get(next) {
+            Some(Stage::Training(_)) => restore_point(&records, next),
+            _ => None,
+        };
+        session.enter_with(next, now, restore)?;
         Ok(session)
     }
 
@@ -403,23 +570,16 @@ impl Session {
         participant: &str,
         number: u32,
         order: Vec<Condition>,
+        instruments: BTreeMap<String, Instrument>,
         log: SessionLog,
-    ) -> Result<Self, StudyError> {
-        let stages = stages(&protocol, &order);
-        let mut instruments = BTreeMap::new();
-        for stage in &stages {
-            if let Stage::Questionnaire { instrument, .. } = stage
-                && !instruments.contains_key(instrument)
-            {
-                instruments.insert(instrument.clone(), protocol.instrument(instrument)?);
-            }
-        }
-        Ok(Self {
+        time_offset: f64,
+    ) -> Self {
+        Self {
+            stages: stages(&protocol, &order),
             protocol,
             participant: participant.to_owned(),
             number,
             order,
-            stages,
             current: 0,
             instruments,
             log,
@@ -427,7 +587,36 @@ impl Session {
             problems: None,
             last_utterance: None,
             ended: None,
-        })
+            time_offset,
+            shown: None,
+        }
+    }
+
+    /// The session clock's time: the caller's clock plus, after a resume, the time the
+    /// session had already run. Log times, [`Status`] times and feedback times are on it.
+    pub fn time(&self, clock: &dyn Clock) -> f64 {
+        clock.now() + self.time_offset
+    }
+
+    /// Starts keeping every agent step for [`Session::take_shown_steps`] (for a simulated
+    /// teacher; off by default so a session nobody drains does not grow).
+    pub fn watch_steps(&mut self) {
+        self.shown.get_or_insert_with(Vec::new);
+    }
+
+    /// The steps shown since the last call (empty unless [`Session::watch_steps`] was called).
+    pub fn take_shown_steps(&mut self) -> Vec<ShownStep> {
+        self.shown.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    /// Sets when the log is forced to disk (default: after every event; see [`Durability`]).
+    pub fn set_durability(&mut self, durability: Durability) {
+        self.log.set_durability(durability);
+    }
+
+    /// Which stage the session is at (an index into [`Session::stages`]).
+    pub fn current_stage(&self) -> usize {
+        self.current
     }
 
     /// The participant id.
@@ -465,8 +654,17 @@ impl Session {
     }
 
     /// Moves to stage `index`, logging it and preparing its state.
-    fn enter(&mut self, index: usize, clock: &dyn Clock) -> Result<(), StudyError> {
-        let now = clock.now();
+    fn enter(&mut self, index: usize, now: f64) -> Result<(), StudyError> {
+        self.enter_with(index, now, None)
+    }
+
+    /// [`Session::enter`], restoring a training block's learner and progress if given.
+    fn enter_with(
+        &mut self,
+        index: usize,
+        now: f64,
+        restore: Option<Restore>,
+    ) -> Result<(), StudyError> {
         self.current = index;
         self.training = None;
         self.problems = None;
@@ -488,20 +686,54 @@ impl Session {
                 .map_or_else(|| c.learner_preset(), |s| s.learner_config());
             let seed = mix(&[self.protocol.seed, u64::from(self.number), index as u64]);
             let mut env = self.protocol.domain.make()?;
-            env.reset(mix(&[seed, 0]), None)?;
-            let learner = Learner::new(spec_learner, env.spec(), seed)?;
+            let mut learner = Learner::new(spec_learner, env.spec(), seed)?;
+            let (mut episode, mut active_seconds, mut steps) = (0, 0.0, 0);
+            if let Some(restore) = restore {
+                let (mut feedback, mut mismatched) = (0, 0);
+                for input in &restore.inputs {
+                    match input {
+                        LearnerInput::Step {
+                            time,
+                            observation,
+                            action,
+                        } => {
+                            let chosen = learner.act(observation)?;
+                            mismatched += u64::from(chosen != *action);
+                            learner.record_step(observation, *action, *time)?;
+                            learner.on_env_step()?;
+                            steps += 1;
+                        }
+                        LearnerInput::Feedback(event) => {
+                            learner.give_feedback(*event)?;
+                            feedback += 1;
+                        }
+                    }
+                }
+                (episode, active_seconds) = (restore.episodes, restore.training_seconds);
+                self.log(
+                    now,
+                    Event::LearnerRestored {
+                        stage: index,
+                        episodes: episode,
+                        replayed_steps: steps,
+                        replayed_feedback: feedback,
+                        mismatched_actions: mismatched,
+                    },
+                )?;
+            }
+            env.reset(mix(&[seed, u64::from(episode)]), None)?;
             self.training = Some(Training {
                 block,
                 env,
                 learner,
-                episode: 0,
+                episode,
                 episode_return: 0.0,
                 next_step_at: now,
-                active_seconds: 0.0,
+                active_seconds,
                 counted_until: now,
                 halt: None,
                 experimenter_paused: false,
-                steps: 0,
+                steps,
                 seed,
             });
             self.advance(now)?;
@@ -509,10 +741,11 @@ impl Session {
         Ok(())
     }
 
-    fn complete_stage(&mut self, clock: &dyn Clock) -> Result<(), StudyError> {
+    fn complete_stage(&mut self, now: f64) -> Result<(), StudyError> {
         let stage = self.current;
-        self.log(clock.now(), Event::StageCompleted { stage })?;
-        self.enter(stage + 1, clock)
+        self.log(now, Event::StageCompleted { stage })?;
+        self.log.sync()?;
+        self.enter(stage + 1, now)
     }
 
     fn end(&mut self, now: f64, outcome: Outcome) -> Result<(), StudyError> {
@@ -523,7 +756,26 @@ impl Session {
             Outcome::ConsentDeclined => Event::ConsentDeclined,
             Outcome::Aborted => Event::SessionAborted,
         };
-        self.log(now, event).map(drop)
+        self.log(now, event)?;
+        self.log.sync()
+    }
+
+    /// Ends a language-with-pauses halt: stepping continues from `now`.
+    fn end_speaking_halt(&mut self, now: f64) -> Result<(), StudyError> {
+        let Some(t) = self.training.as_mut() else {
+            return Ok(());
+        };
+        if matches!(t.halt, Some(Halt::Speaking { .. })) {
+            t.halt = None;
+            t.next_step_at = t.next_step_at.max(now);
+            self.log(
+                now,
+                Event::Continued {
+                    reason: "speaking".into(),
+                },
+            )?;
+        }
+        Ok(())
     }
 
     fn ignore(&mut self, now: f64, input: String, reason: &str) -> Result<(), StudyError> {
@@ -622,11 +874,20 @@ impl Session {
                 episode,
                 episode_return: t.episode_return,
                 steps: step,
+                training_seconds: t.active_seconds,
             });
             t.episode += 1;
             t.episode_return = 0.0;
             let seed = mix(&[t.seed, u64::from(t.episode)]);
             t.env.reset(seed, None)?;
+        }
+        if let Some(shown) = self.shown.as_mut() {
+            shown.push(ShownStep {
+                condition,
+                time: at,
+                observation: obs.as_slice().to_vec(),
+                action,
+            });
         }
         self.log(
             at,
@@ -672,7 +933,8 @@ impl Session {
         }
         let stage = self.current;
         self.log(now, Event::StageCompleted { stage })?;
-        self.enter(stage + 1, &FixedTime(now))
+        self.log.sync()?;
+        self.enter(stage + 1, now)
     }
 
     /// The paper's agent score: greedy episodes on fresh environments, their returns.
@@ -783,7 +1045,7 @@ impl Session {
                 let pending = if t.experimenter_paused {
                     0.0
                 } else {
-                    (clock.now() - t.counted_until).max(0.0)
+                    (self.time(clock) - t.counted_until).max(0.0)
                 };
                 (
                     Some((t.episode, e)),
@@ -803,24 +1065,41 @@ impl Session {
     }
 }
 
-/// A clock stopped at one time, for transitions made inside a step.
-struct FixedTime(f64);
-
-impl Clock for FixedTime {
-    fn now(&self) -> f64 {
-        self.0
-    }
-}
-
 /// Advances the session by one input at the clock's current time.
 ///
 /// The environment first catches up to now (steps due before the input happen first), then
-/// the input is applied. After the session has ended every input is ignored.
+/// the input is applied. After the session has ended every input is ignored. Times inside
+/// inputs (utterance onsets and ends) are on the caller's clock, like `clock`.
 pub fn step(session: &mut Session, input: Input, clock: &dyn Clock) -> Result<(), StudyError> {
     if session.ended.is_some() {
         return Ok(());
     }
-    let now = clock.now();
+    let now = session.time(clock);
+    let offset = session.time_offset;
+    let input = match input {
+        Input::Utterance(u) => Input::Utterance(match u {
+            UtteranceEvent::SpeechStarted { onset } => UtteranceEvent::SpeechStarted {
+                onset: onset + offset,
+            },
+            UtteranceEvent::Scored {
+                transcript,
+                score,
+                onset,
+                end,
+            } => UtteranceEvent::Scored {
+                transcript,
+                score,
+                onset: onset + offset,
+                end: end + offset,
+            },
+            UtteranceEvent::Discarded { onset, end, reason } => UtteranceEvent::Discarded {
+                onset: onset + offset,
+                end: end + offset,
+                reason,
+            },
+        }),
+        other => other,
+    };
     session.advance(now)?;
     if let Input::Experimenter(command) = &input {
         return experimenter(session, *command, now);
@@ -828,9 +1107,9 @@ pub fn step(session: &mut Session, input: Input, clock: &dyn Clock) -> Result<()
     let stage = session.stages[session.current].clone();
     match (stage, input) {
         (_, Input::Tick) => Ok(()),
-        (Stage::Welcome, Input::Consent(true)) => session.complete_stage(clock),
+        (Stage::Welcome, Input::Consent(true)) => session.complete_stage(now),
         (Stage::Welcome, Input::Consent(false)) => session.end(now, Outcome::ConsentDeclined),
-        (Stage::Instructions(_), Input::Continue) => session.complete_stage(clock),
+        (Stage::Instructions(_), Input::Continue) => session.complete_stage(now),
         (Stage::Debrief, Input::Continue) => {
             let stage = session.current;
             session.log(now, Event::StageCompleted { stage })?;
@@ -853,7 +1132,7 @@ pub fn step(session: &mut Session, input: Input, clock: &dyn Clock) -> Result<()
                         scores,
                     },
                 )?;
-                session.complete_stage(clock)
+                session.complete_stage(now)
             }
             Err(e @ QuestionnaireError::Answers { .. }) => {
                 let problems = e.to_string();
@@ -922,6 +1201,11 @@ pub fn step(session: &mut Session, input: Input, clock: &dyn Clock) -> Result<()
                     }
                     Ok(())
                 }
+                UtteranceEvent::Discarded { onset, end, reason } => {
+                    session.log(now, Event::UtteranceDiscarded { onset, end, reason })?;
+                    session.end_speaking_halt(now)?;
+                    session.advance(now)
+                }
                 UtteranceEvent::Scored {
                     transcript,
                     score,
@@ -960,17 +1244,7 @@ pub fn step(session: &mut Session, input: Input, clock: &dyn Clock) -> Result<()
                         onset,
                         Some(transcript),
                     )?;
-                    let t = session.training.as_mut().expect("training");
-                    if matches!(t.halt, Some(Halt::Speaking { .. })) {
-                        t.halt = None;
-                        t.next_step_at = t.next_step_at.max(now);
-                        session.log(
-                            now,
-                            Event::Continued {
-                                reason: "speaking".into(),
-                            },
-                        )?;
-                    }
+                    session.end_speaking_halt(now)?;
                     session.advance(now)
                 }
             }

@@ -1,0 +1,598 @@
+//! Tidy CSV tables from the session logs, for R, pandas and `tamer-lab analyze`.
+//!
+//! [`export`] reads every `<data>/<protocol>/<participant>/session.jsonl` and writes, one row
+//! per observation (long format), with a header line:
+//!
+//! | file | one row per | columns |
+//! |---|---|---|
+//! | `participants.csv` | participant | participant, protocol, domain, number, order, then each score and category of the forms filled in outside a condition (demographics, NARS with `nars_total` = S1 + S2 + S3, Mini-IPIP, teaching experience) |
+//! | `sessions.csv` | session log | participant, protocol, protocol_file, domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes |
+//! | `conditions.csv` | participant x condition trained | participant, domain, condition, condition_position (1-based), episodes, training_seconds, end_reason, feedback_events, key_feedback, speech_feedback, agent_score |
+//! | `episodes.csv` | training episode | participant, domain, condition, condition_position, episode, episode_return, steps, training_seconds |
+//! | `evaluations.csv` | greedy evaluation run | participant, domain, condition, condition_position, run, episode_return |
+//! | `feedback.csv` | feedback event | participant, domain, condition, condition_position, time, arrived, step, source, value, transcript, credited_pairs, oracle_value |
+//! | `questionnaire_items.csv` | answered item | participant, instrument, condition, item, response, text |
+//! | `questionnaire_scores.csv` | score | participant, instrument, condition, score, value, category |
+//! | `outcomes.csv` | participant x condition | participant, domain, condition, condition_position, sus, tlx_raw, tlx_weighted, agent_score, then the participant's covariates as in `participants.csv` |
+//!
+//! In `feedback.csv`, `time` is when the feedback is credited from (the key press, or the
+//! speech onset), `arrived` when it reached the learner, `step` the agent's step counter
+//! then, and `oracle_value` the domain oracle's verdict (tamer-teacher, [-2, 2]) on the last
+//! step shown at or before `time`. Practice is not data and appears in no table. Steps and
+//! feedback of an episode cut off by a crash and trained again after the resume are left
+//! out ([`crate::superseded`]); the log keeps them. Empty cells are missing values.
+
+use crate::StudyError;
+use crate::record::{Event, FeedbackSource, LOG_FILE, read_log};
+use crate::session::superseded;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use tamer_env::EnvKind;
+use tamer_learner::Condition;
+use tamer_questionnaires::Response;
+use tamer_teacher::Oracle;
+
+/// A logged step: its time, observation and action (what the oracle judges).
+type ShownStep = (f64, Vec<f64>, usize);
+
+/// What [`export`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExportSummary {
+    /// Session logs read.
+    pub sessions: usize,
+    /// Each file written and its number of data rows.
+    pub tables: Vec<(PathBuf, usize)>,
+}
+
+/// The session logs under a data directory, sorted: `<data>/<protocol>/<participant>/session.jsonl`.
+pub fn find_logs(data_dir: &Path) -> Result<Vec<PathBuf>, StudyError> {
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| StudyError::Io { path, source }
+    };
+    let mut logs = Vec::new();
+    for protocol in std::fs::read_dir(data_dir).map_err(io(data_dir))? {
+        let protocol = protocol.map_err(io(data_dir))?.path();
+        if !protocol.is_dir() {
+            continue;
+        }
+        for participant in std::fs::read_dir(&protocol).map_err(io(&protocol))? {
+            let log = participant.map_err(io(&protocol))?.path().join(LOG_FILE);
+            if log.is_file() {
+                logs.push(log);
+            }
+        }
+    }
+    logs.sort();
+    Ok(logs)
+}
+
+/// One CSV table being built.
+struct Table {
+    name: &'static str,
+    header: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    fn new(name: &'static str, header: &[&str]) -> Self {
+        Self {
+            name,
+            header: header.iter().map(|s| (*s).to_owned()).collect(),
+            rows: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, row: Vec<String>) {
+        debug_assert_eq!(row.len(), self.header.len(), "{}", self.name);
+        self.rows.push(row);
+    }
+
+    fn write(&self, out: &Path) -> Result<(PathBuf, usize), StudyError> {
+        let path = out.join(self.name);
+        let io = |e: csv::Error| StudyError::Io {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        };
+        let mut w = csv::Writer::from_path(&path).map_err(io)?;
+        w.write_record(&self.header).map_err(io)?;
+        for row in &self.rows {
+            w.write_record(row).map_err(io)?;
+        }
+        w.flush().map_err(|source| StudyError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        Ok((path, self.rows.len()))
+    }
+}
+
+fn num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        String::new()
+    }
+}
+
+fn opt(x: Option<f64>) -> String {
+    x.map(num).unwrap_or_default()
+}
+
+/// One participant's data, gathered from a log.
+#[derive(Default)]
+struct Participant {
+    id: String,
+    protocol: String,
+    domain: String,
+    number: u32,
+    order: Vec<Condition>,
+    /// Covariates: score or category name -> value.
+    covariates: BTreeMap<String, String>,
+    /// Post-condition scores: (condition, score name) -> value.
+    scores: BTreeMap<(&'static str, String), f64>,
+    agent_score: BTreeMap<&'static str, f64>,
+}
+
+impl Participant {
+    fn position(&self, c: Condition) -> String {
+        self.order
+            .iter()
+            .position(|&o| o == c)
+            .map(|p| (p + 1).to_string())
+            .unwrap_or_default()
+    }
+}
+
+/// Writes the tables of every session under `data_dir` into `out` (created if needed).
+pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> {
+    let logs = find_logs(data_dir)?;
+    std::fs::create_dir_all(out).map_err(|source| StudyError::Io {
+        path: out.to_owned(),
+        source,
+    })?;
+    let mut sessions = Table::new(
+        "sessions.csv",
+        &[
+            "participant",
+            "protocol",
+            "protocol_file",
+            "domain",
+            "status",
+            "resumes",
+            "events",
+            "session_seconds",
+            "started_unix",
+            "torn_bytes",
+        ],
+    );
+    let mut conditions = Table::new(
+        "conditions.csv",
+        &[
+            "participant",
+            "domain",
+            "condition",
+            "condition_position",
+            "episodes",
+            "training_seconds",
+            "end_reason",
+            "feedback_events",
+            "key_feedback",
+            "speech_feedback",
+            "agent_score",
+        ],
+    );
+    let mut episodes = Table::new(
+        "episodes.csv",
+        &[
+            "participant",
+            "domain",
+            "condition",
+            "condition_position",
+            "episode",
+            "episode_return",
+            "steps",
+            "training_seconds",
+        ],
+    );
+    let mut evaluations = Table::new(
+        "evaluations.csv",
+        &[
+            "participant",
+            "domain",
+            "condition",
+            "condition_position",
+            "run",
+            "episode_return",
+        ],
+    );
+    let mut feedback = Table::new(
+        "feedback.csv",
+        &[
+            "participant",
+            "domain",
+            "condition",
+            "condition_position",
+            "time",
+            "arrived",
+            "step",
+            "source",
+            "value",
+            "transcript",
+            "credited_pairs",
+            "oracle_value",
+        ],
+    );
+    let mut items = Table::new(
+        "questionnaire_items.csv",
+        &[
+            "participant",
+            "instrument",
+            "condition",
+            "item",
+            "response",
+            "text",
+        ],
+    );
+    let mut scores = Table::new(
+        "questionnaire_scores.csv",
+        &[
+            "participant",
+            "instrument",
+            "condition",
+            "score",
+            "value",
+            "category",
+        ],
+    );
+    let mut oracles: BTreeMap<String, Arc<dyn Oracle>> = BTreeMap::new();
+    let mut people = Vec::new();
+    for log in &logs {
+        let contents = read_log(log)?;
+        let records = contents.records;
+        let dropped = superseded(&records);
+        let mut p = Participant::default();
+        let (mut status, mut resumes, mut started) = ("incomplete", 0, 0.0);
+        let mut file = String::new();
+        // Per condition: the steps shown (time, observation, action), for the oracle.
+        let mut shown: BTreeMap<&str, Vec<ShownStep>> = BTreeMap::new();
+        let mut counts: BTreeMap<&str, [u32; 3]> = BTreeMap::new();
+        let mut ended: BTreeMap<&str, (u32, f64, String)> = BTreeMap::new();
+        let mut pending_feedback = Vec::new();
+        for (r, &gone) in records.iter().zip(&dropped) {
+            if gone {
+                continue;
+            }
+            match &r.event {
+                Event::SessionStarted {
+                    protocol,
+                    participant,
+                    number,
+                    domain,
+                    order,
+                    protocol_file,
+                } => {
+                    (p.id, p.protocol, p.domain) =
+                        (participant.clone(), protocol.clone(), domain.clone());
+                    (p.number, p.order) = (*number, order.clone());
+                    started = r.wall;
+                    file = protocol_file.clone();
+                }
+                Event::SessionResumed { .. } => resumes += 1,
+                Event::SessionFinished => status = "finished",
+                Event::SessionAborted => status = "aborted",
+                Event::ConsentDeclined => status = "consent_declined",
+                Event::Questionnaire {
+                    instrument,
+                    condition,
+                    answers,
+                    scores: s,
+                } => {
+                    let cond = condition.map(|c| c.id().to_owned()).unwrap_or_default();
+                    for (item, response) in answers.iter() {
+                        let (value, text) = match response {
+                            Response::Number(x) => (num(*x), String::new()),
+                            Response::Choice(c) => (c.clone(), String::new()),
+                            Response::ChoiceWithText { choice, text } => {
+                                (choice.clone(), text.clone())
+                            }
+                        };
+                        items.push(vec![
+                            p.id.clone(),
+                            instrument.clone(),
+                            cond.clone(),
+                            item.to_owned(),
+                            value,
+                            text,
+                        ]);
+                    }
+                    for (name, value) in &s.values {
+                        scores.push(vec![
+                            p.id.clone(),
+                            instrument.clone(),
+                            cond.clone(),
+                            name.clone(),
+                            num(*value),
+                            String::new(),
+                        ]);
+                        match condition {
+                            Some(c) => {
+                                p.scores.insert((c.id(), name.clone()), *value);
+                            }
+                            None => covariate(&mut p, instrument, name, num(*value)),
+                        }
+                    }
+                    for (name, category) in &s.categories {
+                        scores.push(vec![
+                            p.id.clone(),
+                            instrument.clone(),
+                            cond.clone(),
+                            name.clone(),
+                            String::new(),
+                            category.clone(),
+                        ]);
+                        if condition.is_none() {
+                            covariate(&mut p, instrument, name, category.clone());
+                        }
+                    }
+                    if condition.is_none()
+                        && let (Some(a), Some(b), Some(c)) =
+                            (s.get("nars_s1"), s.get("nars_s2"), s.get("nars_s3"))
+                    {
+                        covariate(&mut p, instrument, "nars_total", num(a + b + c));
+                    }
+                }
+                Event::EnvStep {
+                    condition: Some(c),
+                    observation,
+                    action,
+                    ..
+                } => shown
+                    .entry(c.id())
+                    .or_default()
+                    .push((r.time, observation.clone(), *action)),
+                Event::EpisodeEnded {
+                    condition: Some(c),
+                    episode,
+                    episode_return,
+                    steps,
+                    training_seconds,
+                } => episodes.push(vec![
+                    p.id.clone(),
+                    p.domain.clone(),
+                    c.id().to_owned(),
+                    p.position(*c),
+                    episode.to_string(),
+                    num(*episode_return),
+                    steps.to_string(),
+                    num(*training_seconds),
+                ]),
+                Event::Feedback {
+                    condition: Some(c),
+                    source,
+                    value,
+                    feedback_time,
+                    step,
+                    transcript,
+                    credited_pairs,
+                } => {
+                    let n = counts.entry(c.id()).or_default();
+                    n[0] += 1;
+                    n[if *source == FeedbackSource::Key { 1 } else { 2 }] += 1;
+                    let steps = shown.get(c.id()).map_or(&[][..], Vec::as_slice);
+                    let seen = steps.partition_point(|(t, _, _)| *t <= *feedback_time);
+                    let judged = seen.checked_sub(1).map(|i| &steps[i]);
+                    pending_feedback.push((
+                        vec![
+                            p.id.clone(),
+                            p.domain.clone(),
+                            c.id().to_owned(),
+                            p.position(*c),
+                            num(*feedback_time),
+                            num(r.time),
+                            step.to_string(),
+                            match source {
+                                FeedbackSource::Key => "key".into(),
+                                FeedbackSource::Speech => "speech".into(),
+                            },
+                            num(*value),
+                            transcript.clone().unwrap_or_default(),
+                            credited_pairs.to_string(),
+                        ],
+                        judged.map(|(_, obs, a)| (obs.clone(), *a)),
+                    ));
+                }
+                Event::TrainingEnded {
+                    condition: Some(c),
+                    episodes,
+                    seconds,
+                    reason,
+                } => {
+                    ended.insert(c.id(), (*episodes, *seconds, reason.clone()));
+                }
+                Event::Evaluation {
+                    condition,
+                    returns,
+                    mean_return,
+                } => {
+                    p.agent_score.insert(condition.id(), *mean_return);
+                    for (run, ret) in returns.iter().enumerate() {
+                        evaluations.push(vec![
+                            p.id.clone(),
+                            p.domain.clone(),
+                            condition.id().to_owned(),
+                            p.position(*condition),
+                            run.to_string(),
+                            num(*ret),
+                        ]);
+                    }
+                }
+                _ => {}
+            }
+        }
+        if !pending_feedback.is_empty() && !oracles.contains_key(&p.domain) {
+            let kind: EnvKind = p.domain.parse().map_err(|_| StudyError::CorruptLog {
+                path: log.clone(),
+                line: 1,
+                message: format!("unknown domain '{}'", p.domain),
+            })?;
+            let oracle =
+                tamer_teacher::simulation::oracle_for(kind).map_err(|e| StudyError::Io {
+                    path: log.clone(),
+                    source: std::io::Error::other(e.to_string()),
+                })?;
+            oracles.insert(p.domain.clone(), oracle);
+        }
+        for (mut row, judged) in pending_feedback {
+            let oracle = &oracles[&p.domain];
+            row.push(opt(judged.map(|(obs, a)| oracle.judge(&obs, a))));
+            feedback.push(row);
+        }
+        sessions.push(vec![
+            p.id.clone(),
+            p.protocol.clone(),
+            file,
+            p.domain.clone(),
+            status.to_owned(),
+            resumes.to_string(),
+            records.len().to_string(),
+            num(records.last().map_or(0.0, |r| r.time)),
+            num(started),
+            contents.torn_tail.as_ref().map_or(0, Vec::len).to_string(),
+        ]);
+        for c in p.order.clone() {
+            let Some((n, seconds, reason)) = ended.get(c.id()) else {
+                continue;
+            };
+            let fb = counts.get(c.id()).copied().unwrap_or_default();
+            conditions.push(vec![
+                p.id.clone(),
+                p.domain.clone(),
+                c.id().to_owned(),
+                p.position(c),
+                n.to_string(),
+                num(*seconds),
+                reason.clone(),
+                fb[0].to_string(),
+                fb[1].to_string(),
+                fb[2].to_string(),
+                opt(p.agent_score.get(c.id()).copied()),
+            ]);
+        }
+        people.push(p);
+    }
+    let covariates: Vec<String> = {
+        let mut names: Vec<String> = people
+            .iter()
+            .flat_map(|p| p.covariates.keys().cloned())
+            .collect();
+        names.sort();
+        names.dedup();
+        names
+    };
+    let head = |first: &[&str]| -> Vec<String> {
+        first
+            .iter()
+            .map(|s| (*s).to_owned())
+            .chain(covariates.iter().cloned())
+            .collect()
+    };
+    let mut participants = Table {
+        name: "participants.csv",
+        header: head(&["participant", "protocol", "domain", "number", "order"]),
+        rows: Vec::new(),
+    };
+    let mut outcomes = Table {
+        name: "outcomes.csv",
+        header: head(&[
+            "participant",
+            "domain",
+            "condition",
+            "condition_position",
+            "sus",
+            "tlx_raw",
+            "tlx_weighted",
+            "agent_score",
+        ]),
+        rows: Vec::new(),
+    };
+    for p in &people {
+        let cov = || {
+            covariates
+                .iter()
+                .map(|n| p.covariates.get(n).cloned().unwrap_or_default())
+        };
+        let order: Vec<&str> = p.order.iter().map(|c| c.id()).collect();
+        let mut row = vec![
+            p.id.clone(),
+            p.protocol.clone(),
+            p.domain.clone(),
+            p.number.to_string(),
+            order.join(" "),
+        ];
+        row.extend(cov());
+        participants.push(row);
+        for &c in &p.order {
+            let score = |name: &str| p.scores.get(&(c.id(), name.to_owned())).copied();
+            let agent = p.agent_score.get(c.id()).copied();
+            if agent.is_none() && score("sus").is_none() && score("raw_tlx").is_none() {
+                continue;
+            }
+            let mut row = vec![
+                p.id.clone(),
+                p.domain.clone(),
+                c.id().to_owned(),
+                p.position(c),
+                opt(score("sus")),
+                opt(score("raw_tlx")),
+                opt(score("weighted_tlx")),
+                opt(agent),
+            ];
+            row.extend(cov());
+            outcomes.push(row);
+        }
+    }
+    let mut tables = Vec::new();
+    for t in [
+        &participants,
+        &sessions,
+        &conditions,
+        &episodes,
+        &evaluations,
+        &feedback,
+        &items,
+        &scores,
+        &outcomes,
+    ] {
+        tables.push(t.write(out)?);
+    }
+    Ok(ExportSummary {
+        sessions: logs.len(),
+        tables,
+    })
+}
+
+/// Records a participant-level score under its bare name, or `<instrument>_<name>` when
+/// another form already used the name.
+fn covariate(p: &mut Participant, instrument: &str, name: &str, value: String) {
+    let key = if p.covariates.contains_key(name) {
+        format!("{instrument}_{name}")
+    } else {
+        name.to_owned()
+    };
+    p.covariates.insert(key, value);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_print_plainly_and_missing_is_empty() {
+        assert_eq!(num(-110.0), "-110");
+        assert_eq!(num(0.25), "0.25");
+        assert_eq!(num(f64::NAN), "");
+        assert_eq!(opt(None), "");
+    }
+}

@@ -1,0 +1,858 @@
+//! Headless sessions: a whole session driven by a script on a virtual clock, no window.
+//!
+//! The script stands in for the participant: it consents, fills in the forms, presses keys
+//! and speaks at given moments (WAV files run through the real capture pipeline, i.e. the
+//! voice activity detector or push-to-talk of `tamer-audio`, then Whisper and the sentiment
+//! model of `tamer-speech`), and the experimenter's commands. A simulated teacher
+//! (`tamer-teacher`: the domain's oracle through a person preset) can stand in for the key
+//! presses, and, given clips, speak too. The engine decides everything else exactly as in a
+//! live session; only the clock is virtual.
+//!
+//! # Script schema (JSON; unknown fields are refused and errors name the field)
+//! ```json
+//! {
+//!   "consent": true,                  // the welcome screen's answer (default true)
+//!   "screen_seconds": 1.0,            // virtual seconds on each text screen and form
+//!   "tick_seconds": 0.05,             // clock step while training (default half a step)
+//!   "scoring_seconds": 0.3,           // virtual transcription + scoring latency
+//!   "reuse_transcripts": true,        // run the models once per distinct utterance
+//!   "answers": {"sus": {"sus1": 4, "...": 2}},          // instrument id -> form
+//!   "answers_after": {"nlp": {"sus": {"sus1": 5}}},     // condition -> instrument -> form
+//!                                     // (merged over `answers` after that condition)
+//!   "blocks": {                       // condition id, "practice", or "default"
+//!     "nlp-pauses": {
+//!       "events": [{"at": 2.0, "wav": "../../assets/audio/good_job.wav"},
+//!                  {"at": 3.5, "key": "ArrowUp"},
+//!                  {"at": 9.0, "experimenter": "pause"}],   // pause | resume | skip | abort
+//!       "repeat_every": 12.0,         // replay the events every 12 s until the block ends
+//!       "teacher": {"person": "expert", "seed": 1,          // expert | novice
+//!                   "clips": {"positive": ["..wav"], "negative": ["..wav"]},
+//!                   "min_gap_seconds": 3.0}
+//!     }
+//!   }
+//! }
+//! ```
+//! Event times are seconds after the block's training starts (after a resume: after it
+//! continues). WAV paths are relative to the script file. In key conditions the teacher
+//! presses the protocol key whose value is nearest its verdict; in spoken conditions it
+//! plays a clip of the verdict's sign, never while a clip is still playing nor within
+//! `min_gap_seconds` after one (without `clips` it stays silent there).
+
+use crate::clock::{Clock, VirtualClock};
+use crate::session::{ExperimenterCommand, Input, Screen, Session, UtteranceEvent, step};
+use crate::{Block, StudyError};
+use serde::Deserialize;
+use std::cmp::Ordering;
+use std::collections::{BTreeMap, BinaryHeap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use tamer_audio::{
+    Audio16k, CaptureEvent, CapturePipeline, PushToTalkConfig, SAMPLE_RATE, SegmentMode, Utterance,
+    VadConfig, VadEvent,
+};
+use tamer_learner::Condition;
+use tamer_questionnaires::Answers;
+use tamer_speech::{SpeechError, SpeechPipeline};
+use tamer_teacher::{Oracle, PersonModel, SimulatedTeacher, Teacher};
+
+/// A parsed, checked headless script.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Script {
+    /// The consent decision on the welcome screen.
+    #[serde(default = "yes")]
+    pub consent: bool,
+    /// Virtual seconds spent on each text screen and form.
+    #[serde(default = "one")]
+    pub screen_seconds: f64,
+    /// Clock step while training; absent: half the protocol's step interval.
+    #[serde(default)]
+    pub tick_seconds: Option<f64>,
+    /// Virtual seconds from the end of an utterance being detected to its score arriving
+    /// (what Whisper and the scorer take live; a fixed number keeps logs reproducible).
+    #[serde(default = "scoring")]
+    pub scoring_seconds: f64,
+    /// Transcribe and score each distinct utterance once and reuse the result when the same
+    /// recording comes again (the detector cuts it to the same samples, and greedy Whisper
+    /// and the scorer are deterministic, so the result is the same; it saves seconds of CPU
+    /// per repeat). `false` runs the models on every utterance.
+    #[serde(default = "yes")]
+    pub reuse_transcripts: bool,
+    /// Forms by instrument id.
+    #[serde(default)]
+    pub answers: BTreeMap<String, Answers>,
+    /// Per condition id, forms whose items replace those of `answers` after that condition.
+    #[serde(default)]
+    pub answers_after: BTreeMap<String, BTreeMap<String, Answers>>,
+    /// Per block (a condition id, `practice`, or `default` for the rest).
+    #[serde(default)]
+    pub blocks: BTreeMap<String, BlockScript>,
+    /// The script file (set by the loader).
+    #[serde(skip)]
+    pub source: PathBuf,
+    /// Every WAV the script names, loaded once.
+    #[serde(skip)]
+    audio: HashMap<PathBuf, Audio16k>,
+}
+
+fn yes() -> bool {
+    true
+}
+fn one() -> f64 {
+    1.0
+}
+fn scoring() -> f64 {
+    0.3
+}
+
+/// What happens during one training block.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockScript {
+    /// Timed inputs, seconds after the block starts.
+    #[serde(default)]
+    pub events: Vec<ScriptEvent>,
+    /// Replays `events` with this period until the block ends.
+    #[serde(default)]
+    pub repeat_every: Option<f64>,
+    /// A simulated teacher watching every step.
+    #[serde(default)]
+    pub teacher: Option<TeacherScript>,
+}
+
+/// One timed input: exactly one of `key`, `wav` and `experimenter`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptEvent {
+    /// Seconds after the block starts.
+    pub at: f64,
+    /// A key press, by the protocol's key name.
+    #[serde(default)]
+    pub key: Option<String>,
+    /// A recording the participant speaks (relative to the script file).
+    #[serde(default)]
+    pub wav: Option<PathBuf>,
+    /// An experimenter command.
+    #[serde(default)]
+    pub experimenter: Option<ExperimenterName>,
+}
+
+/// Experimenter commands by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExperimenterName {
+    /// [`ExperimenterCommand::Pause`].
+    Pause,
+    /// [`ExperimenterCommand::Resume`].
+    Resume,
+    /// [`ExperimenterCommand::SkipToQuestionnaire`].
+    Skip,
+    /// [`ExperimenterCommand::Abort`].
+    Abort,
+}
+
+impl ExperimenterName {
+    fn command(self) -> ExperimenterCommand {
+        match self {
+            ExperimenterName::Pause => ExperimenterCommand::Pause,
+            ExperimenterName::Resume => ExperimenterCommand::Resume,
+            ExperimenterName::Skip => ExperimenterCommand::SkipToQuestionnaire,
+            ExperimenterName::Abort => ExperimenterCommand::Abort,
+        }
+    }
+}
+
+/// A simulated teacher for a block.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeacherScript {
+    /// The person preset: `expert` or `novice` (tamer-teacher's [`PersonModel`]).
+    pub person: String,
+    /// Mixed with the participant number and stage so every block reacts differently.
+    #[serde(default)]
+    pub seed: u64,
+    /// Recordings to speak in spoken conditions, by the verdict's sign.
+    #[serde(default)]
+    pub clips: Option<Clips>,
+    /// Quiet seconds after a clip before the teacher speaks again.
+    #[serde(default = "gap")]
+    pub min_gap_seconds: f64,
+}
+
+fn gap() -> f64 {
+    3.0
+}
+
+/// Recordings for a speaking teacher.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Clips {
+    /// Praise, played in turn.
+    pub positive: Vec<PathBuf>,
+    /// Criticism, played in turn.
+    pub negative: Vec<PathBuf>,
+}
+
+/// What can go wrong with a script or while running it.
+#[derive(Debug, thiserror::Error)]
+pub enum ScriptError {
+    /// The file could not be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The script file.
+        path: PathBuf,
+        /// The operating system's reason.
+        source: std::io::Error,
+    },
+    /// Not valid JSON, an unknown field or a value of the wrong type.
+    #[error(
+        "{file}: field `{field}`: {message}; fix the script (the schema is in crates/tamer-study/src/headless.rs)"
+    )]
+    Parse {
+        /// The script file.
+        file: String,
+        /// The field path.
+        field: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value out of range, or a name the protocol does not know.
+    #[error("{file}: field `{field}`: {problem}")]
+    Invalid {
+        /// The script file.
+        file: String,
+        /// The field path.
+        field: String,
+        /// What is wrong and what is allowed.
+        problem: String,
+    },
+    /// A WAV file the script names is missing or unreadable.
+    #[error("{file}: field `{field}`: {source}")]
+    Wav {
+        /// The script file.
+        file: String,
+        /// The field path.
+        field: String,
+        /// The audio crate's error (it names the WAV file).
+        source: tamer_audio::AudioError,
+    },
+    /// The session reached a form the script has no answers for.
+    #[error(
+        "{file}: field `answers.{instrument}`: the session asks for the `{instrument}` form{after}, and the script has no answers for it"
+    )]
+    MissingAnswers {
+        /// The script file.
+        file: String,
+        /// The instrument id.
+        instrument: String,
+        /// " after <condition>" for post-condition forms.
+        after: String,
+    },
+    /// The session refused the script's answers.
+    #[error("{file}: field `answers.{instrument}`: the form was refused: {problems}")]
+    AnswersRejected {
+        /// The script file.
+        file: String,
+        /// The instrument id.
+        instrument: String,
+        /// What the questionnaire said.
+        problems: String,
+    },
+    /// The script plays speech but no speech pipeline was given.
+    #[error(
+        "{file}: the script plays recorded speech, which needs the Whisper and sentiment models: {}",
+        tamer_models::INSTALL_HINT
+    )]
+    NoSpeech {
+        /// The script file.
+        file: String,
+    },
+    /// Transcription or scoring failed (other than a runaway decode, which is logged).
+    #[error(transparent)]
+    Speech(#[from] SpeechError),
+    /// The session refused a request.
+    #[error(transparent)]
+    Study(Box<StudyError>),
+}
+
+impl From<StudyError> for ScriptError {
+    fn from(e: StudyError) -> Self {
+        ScriptError::Study(Box::new(e))
+    }
+}
+
+impl Script {
+    /// Reads, parses and checks a script against the protocol it will drive: key names,
+    /// block names, WAV files (each is loaded now, so a missing one fails before the
+    /// session starts) and numbers.
+    pub fn load(path: impl AsRef<Path>, protocol: &crate::Protocol) -> Result<Self, ScriptError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ScriptError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::from_json(&text, path, protocol)
+    }
+
+    /// [`Script::load`] for text; `source` names the file and anchors relative WAV paths.
+    pub fn from_json(
+        text: &str,
+        source: &Path,
+        protocol: &crate::Protocol,
+    ) -> Result<Self, ScriptError> {
+        let file = source.display().to_string();
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let mut script: Script =
+            serde_path_to_error::deserialize(de).map_err(|e| ScriptError::Parse {
+                file: file.clone(),
+                field: e.path().to_string(),
+                message: e.inner().to_string(),
+            })?;
+        script.source = source.to_owned();
+        let invalid = |field: String, problem: String| ScriptError::Invalid {
+            file: file.clone(),
+            field,
+            problem,
+        };
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if !(script.screen_seconds.is_finite() && script.screen_seconds >= 0.0) {
+            return Err(invalid("screen_seconds".into(), "seconds >= 0".into()));
+        }
+        if let Some(t) = script.tick_seconds
+            && !positive(t)
+        {
+            return Err(invalid("tick_seconds".into(), "seconds > 0".into()));
+        }
+        if !(script.scoring_seconds.is_finite() && script.scoring_seconds >= 0.0) {
+            return Err(invalid("scoring_seconds".into(), "seconds >= 0".into()));
+        }
+        let blocks: Vec<String> = ["practice", "default"]
+            .into_iter()
+            .map(str::to_owned)
+            .chain(
+                protocol
+                    .conditions
+                    .iter()
+                    .map(|c| c.condition.id().to_owned()),
+            )
+            .collect();
+        for name in script.answers_after.keys() {
+            if name.parse::<Condition>().is_err() {
+                return Err(invalid(
+                    format!("answers_after.{name}"),
+                    format!(
+                        "a condition id: {}",
+                        Condition::ALL.map(Condition::id).join(", ")
+                    ),
+                ));
+            }
+        }
+        let keys: Vec<&str> = protocol.keys.keys().map(String::as_str).collect();
+        let mut wavs: Vec<(String, PathBuf)> = Vec::new();
+        for (name, block) in &script.blocks {
+            let at = format!("blocks.{name}");
+            if !blocks.contains(name) {
+                return Err(invalid(
+                    at,
+                    format!(
+                        "a block of this protocol ({}): {}",
+                        protocol.source.display(),
+                        blocks.join(", ")
+                    ),
+                ));
+            }
+            if let Some(r) = block.repeat_every
+                && !positive(r)
+            {
+                return Err(invalid(format!("{at}.repeat_every"), "seconds > 0".into()));
+            }
+            for (i, e) in block.events.iter().enumerate() {
+                let at = format!("{at}.events[{i}]");
+                if !(e.at.is_finite() && e.at >= 0.0) {
+                    return Err(invalid(format!("{at}.at"), "seconds >= 0".into()));
+                }
+                let given = [e.key.is_some(), e.wav.is_some(), e.experimenter.is_some()];
+                if given.iter().filter(|&&g| g).count() != 1 {
+                    return Err(invalid(
+                        at,
+                        "exactly one of `key`, `wav` and `experimenter`".into(),
+                    ));
+                }
+                if let Some(key) = &e.key
+                    && !protocol.keys.contains_key(key)
+                {
+                    return Err(invalid(
+                        format!("{at}.key"),
+                        format!("a key of the protocol: {}", keys.join(", ")),
+                    ));
+                }
+                if let Some(wav) = &e.wav {
+                    wavs.push((format!("{at}.wav"), wav.clone()));
+                }
+            }
+            if let Some(t) = &block.teacher {
+                let at = format!("{at}.teacher");
+                PersonModel::preset(&t.person)
+                    .map_err(|e| invalid(format!("{at}.person"), e.clone()))?;
+                if !(t.min_gap_seconds.is_finite() && t.min_gap_seconds >= 0.0) {
+                    return Err(invalid(
+                        format!("{at}.min_gap_seconds"),
+                        "seconds >= 0".into(),
+                    ));
+                }
+                if let Some(clips) = &t.clips {
+                    for (sign, list) in
+                        [("positive", &clips.positive), ("negative", &clips.negative)]
+                    {
+                        if list.is_empty() {
+                            return Err(invalid(
+                                format!("{at}.clips.{sign}"),
+                                "at least one WAV file".into(),
+                            ));
+                        }
+                        for (i, wav) in list.iter().enumerate() {
+                            wavs.push((format!("{at}.clips.{sign}[{i}]"), wav.clone()));
+                        }
+                    }
+                }
+            }
+        }
+        let base = source.parent().unwrap_or(Path::new(".")).to_owned();
+        for (field, wav) in wavs {
+            let full = base.join(&wav);
+            if script.audio.contains_key(&full) {
+                continue;
+            }
+            let audio = tamer_audio::load_wav(&full).map_err(|source| ScriptError::Wav {
+                file: file.clone(),
+                field,
+                source,
+            })?;
+            script.audio.insert(full, audio);
+        }
+        Ok(script)
+    }
+
+    /// Whether running this script needs the speech models.
+    pub fn plays_speech(&self) -> bool {
+        !self.audio.is_empty()
+    }
+
+    fn block(&self, block: Block) -> Option<&BlockScript> {
+        let name = match block {
+            Block::Practice(_) => "practice".to_owned(),
+            Block::Condition(c) => c.id().to_owned(),
+        };
+        self.blocks
+            .get(&name)
+            .or_else(|| self.blocks.get("default"))
+    }
+
+    fn wav(&self, path: &Path) -> &Audio16k {
+        let full = self.source.parent().unwrap_or(Path::new(".")).join(path);
+        &self.audio[&full]
+    }
+
+    fn answers(&self, instrument: &str, condition: Option<Condition>) -> Option<Answers> {
+        let base = self.answers.get(instrument);
+        let over = condition
+            .and_then(|c| self.answers_after.get(c.id()))
+            .and_then(|m| m.get(instrument));
+        match (base, over) {
+            (None, None) => None,
+            (Some(b), None) => Some(b.clone()),
+            (None, Some(o)) => Some(o.clone()),
+            (Some(b), Some(o)) => {
+                let mut merged = b.clone();
+                for (item, response) in o.iter() {
+                    merged.set(item, response.clone());
+                }
+                Some(merged)
+            }
+        }
+    }
+}
+
+/// What a headless run did, for the command's summary.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunSummary {
+    /// Utterances transcribed and scored: (transcript, score).
+    pub utterances: Vec<(String, f64)>,
+    /// Utterances that gave no feedback (no words, or a runaway decode).
+    pub discarded: usize,
+    /// Utterances the models ran on (the others reused an identical utterance's result).
+    pub transcribed: usize,
+    /// Key presses made by the script or the simulated teacher.
+    pub keys: usize,
+    /// Virtual seconds the run took.
+    pub seconds: f64,
+}
+
+/// Something due at a time on the caller's clock.
+enum Due {
+    Script(usize),
+    Key(String),
+    Wav(PathBuf),
+    Input(Input),
+    Score(Utterance),
+}
+
+struct Scheduled {
+    time: f64,
+    order: u64,
+    due: Due,
+}
+
+impl PartialEq for Scheduled {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Scheduled {}
+impl PartialOrd for Scheduled {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Scheduled {
+    /// Earliest first in a max-heap; ties in insertion order.
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .time
+            .total_cmp(&self.time)
+            .then(other.order.cmp(&self.order))
+    }
+}
+
+/// Runs `session` to its end (or until the script aborts it) on `clock`.
+///
+/// `speech` is needed when the script plays WAV files. `oracle` is the domain's oracle,
+/// needed when a block has a simulated teacher (build it once with
+/// `tamer_teacher::simulation::oracle_for`). `on_stage` hears each new stage (index, count,
+/// name), for a progress bar.
+pub fn run_script(
+    session: &mut Session,
+    clock: &mut VirtualClock,
+    script: &Script,
+    speech: Option<&mut SpeechPipeline>,
+    oracle: Option<Arc<dyn Oracle>>,
+    on_stage: &mut dyn FnMut(usize, usize, &str),
+) -> Result<RunSummary, ScriptError> {
+    let file = script.source.display().to_string();
+    if script.plays_speech() && speech.is_none() {
+        return Err(ScriptError::NoSpeech { file });
+    }
+    let started = clock.now();
+    let mut ctx = Runner {
+        script,
+        speech,
+        oracle,
+        heard: HashMap::new(),
+        summary: RunSummary::default(),
+    };
+    let total = session.stages().len();
+    loop {
+        let stage = session.current_stage();
+        if let Some(s) = session.stages().get(stage) {
+            on_stage(stage, total, &s.name());
+        }
+        let next = match session.view(clock).screen {
+            Screen::Welcome { .. } => Next::Input(Input::Consent(script.consent)),
+            Screen::Instructions { .. } | Screen::Debrief { .. } => Next::Input(Input::Continue),
+            Screen::Questionnaire {
+                instrument,
+                condition,
+                ..
+            } => Next::Form(instrument.id.clone(), condition),
+            Screen::Training { block } => Next::Train(block),
+            Screen::Ended(_) => break,
+        };
+        match next {
+            Next::Input(input) => {
+                clock.advance(script.screen_seconds);
+                step(session, input, clock)?;
+            }
+            Next::Form(id, condition) => {
+                let answers =
+                    script
+                        .answers(&id, condition)
+                        .ok_or_else(|| ScriptError::MissingAnswers {
+                            file: file.clone(),
+                            instrument: id.clone(),
+                            after: condition.map(|c| format!(" after {c}")).unwrap_or_default(),
+                        })?;
+                clock.advance(script.screen_seconds);
+                step(session, Input::Answers(answers), clock)?;
+                if session.current_stage() == stage
+                    && let Screen::Questionnaire {
+                        problems: Some(p), ..
+                    } = session.view(clock).screen
+                {
+                    return Err(ScriptError::AnswersRejected {
+                        file,
+                        instrument: id,
+                        problems: p.to_owned(),
+                    });
+                }
+            }
+            Next::Train(block) => {
+                train(session, clock, block, &mut ctx)?;
+            }
+        }
+    }
+    ctx.summary.seconds = clock.now() - started;
+    Ok(ctx.summary)
+}
+
+/// What a run carries from block to block.
+struct Runner<'s, 'p> {
+    script: &'s Script,
+    speech: Option<&'p mut SpeechPipeline>,
+    oracle: Option<Arc<dyn Oracle>>,
+    /// Results by utterance (see [`Script::reuse_transcripts`]).
+    heard: HashMap<u64, Option<(String, f64)>>,
+    summary: RunSummary,
+}
+
+/// What the participant does next.
+enum Next {
+    Input(Input),
+    Form(String, Option<Condition>),
+    Train(Block),
+}
+
+/// Picks the protocol key whose value is nearest `value` (same sign preferred).
+fn nearest_key(keys: &BTreeMap<String, f64>, value: f64) -> Option<String> {
+    keys.iter()
+        .filter(|(_, v)| v.signum() == value.signum())
+        .min_by(|a, b| (a.1 - value).abs().total_cmp(&(b.1 - value).abs()))
+        .map(|(k, _)| k.clone())
+}
+
+/// Mixes seeds so nearby inputs give unrelated teacher seeds.
+fn teacher_seed(parts: &[u64]) -> u64 {
+    parts.iter().fold(0x5EED_7EAC_u64, |acc, &p| {
+        (acc ^ p)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .rotate_left(29)
+    })
+}
+
+/// Drives one training block until the session leaves it.
+fn train(
+    session: &mut Session,
+    clock: &mut VirtualClock,
+    block: Block,
+    ctx: &mut Runner<'_, '_>,
+) -> Result<(), ScriptError> {
+    let script = ctx.script;
+    let stage = session.current_stage();
+    let protocol = session.protocol().clone();
+    let tick = script.tick_seconds.unwrap_or(0.5 / protocol.step_rate_hz);
+    let mode = match protocol.microphone {
+        crate::MicrophoneMode::VoiceActivity => SegmentMode::Vad(VadConfig::default()),
+        crate::MicrophoneMode::PushToTalk => SegmentMode::PushToTalk(PushToTalkConfig::default()),
+    };
+    let empty = BlockScript::default();
+    let plan = script.block(block).unwrap_or(&empty);
+    let t0 = clock.now();
+    let mut queue = BinaryHeap::new();
+    let mut order = 0u64;
+    let mut push = |queue: &mut BinaryHeap<Scheduled>, time: f64, due: Due| {
+        order += 1;
+        queue.push(Scheduled { time, order, due });
+    };
+    for (i, e) in plan.events.iter().enumerate() {
+        push(&mut queue, t0 + e.at, Due::Script(i));
+    }
+    let mut teacher = match (&plan.teacher, &ctx.oracle) {
+        (Some(t), Some(oracle)) => {
+            let person = PersonModel::preset(&t.person).expect("checked at load");
+            let number = crate::participant_number(session.participant())?;
+            let seed = teacher_seed(&[t.seed, u64::from(number), stage as u64]);
+            session.watch_steps();
+            Some((
+                SimulatedTeacher::new(oracle.clone(), person, seed).map_err(|problem| {
+                    ScriptError::Invalid {
+                        file: script.source.display().to_string(),
+                        field: "teacher.person".into(),
+                        problem,
+                    }
+                })?,
+                t,
+            ))
+        }
+        _ => None,
+    };
+    let spoken = block.condition().spoken();
+    // Clips in turn, and until when someone is speaking (the teacher waits for quiet).
+    let (mut next_positive, mut next_negative, mut speaking_until) = (0usize, 0usize, f64::MIN);
+    loop {
+        if session.current_stage() != stage || session.outcome().is_some() {
+            return Ok(());
+        }
+        let next = queue.peek().map_or(f64::INFINITY, |s| s.time);
+        clock.advance_to(next.min(clock.now() + tick));
+        let now = clock.now();
+        while queue.peek().is_some_and(|s| s.time <= now) {
+            let Scheduled { time, due, .. } = queue.pop().expect("peeked");
+            match due {
+                Due::Script(i) => {
+                    let e = &plan.events[i];
+                    if let Some(key) = &e.key {
+                        push(&mut queue, time, Due::Key(key.clone()));
+                    } else if let Some(wav) = &e.wav {
+                        push(&mut queue, time, Due::Wav(wav.clone()));
+                    } else if let Some(c) = e.experimenter {
+                        push(
+                            &mut queue,
+                            time,
+                            Due::Input(Input::Experimenter(c.command())),
+                        );
+                    }
+                    if let Some(period) = plan.repeat_every {
+                        push(&mut queue, time + period, Due::Script(i));
+                    }
+                }
+                Due::Key(key) => {
+                    ctx.summary.keys += 1;
+                    step(session, Input::Key(key), clock)?;
+                }
+                Due::Input(input) => step(session, input, clock)?,
+                Due::Wav(path) => {
+                    let audio = script.wav(&path);
+                    speaking_until = speaking_until.max(time + audio.duration());
+                    for (at, due) in capture(audio, time, &mode) {
+                        push(&mut queue, at, due);
+                    }
+                }
+                Due::Score(utterance) => {
+                    let pipeline = ctx.speech.as_deref_mut().expect("checked at start");
+                    let key = samples_key(&utterance.samples);
+                    let result = match ctx.heard.get(&key).filter(|_| script.reuse_transcripts) {
+                        Some(known) => Ok(known.clone()),
+                        None => {
+                            ctx.summary.transcribed += 1;
+                            let result = pipeline
+                                .feedback(&utterance)
+                                .map(|f| f.map(|f| (f.transcript, f.score)));
+                            if let Ok(known) = &result {
+                                ctx.heard.insert(key, known.clone());
+                            }
+                            result
+                        }
+                    };
+                    let event = match result {
+                        Ok(Some((transcript, score))) => {
+                            ctx.summary.utterances.push((transcript.clone(), score));
+                            UtteranceEvent::Scored {
+                                transcript,
+                                score,
+                                onset: utterance.onset,
+                                end: utterance.end,
+                            }
+                        }
+                        Ok(None) => {
+                            ctx.summary.discarded += 1;
+                            UtteranceEvent::Discarded {
+                                onset: utterance.onset,
+                                end: utterance.end,
+                                reason: "no words".into(),
+                            }
+                        }
+                        Err(e @ SpeechError::Runaway { .. }) => {
+                            ctx.summary.discarded += 1;
+                            UtteranceEvent::Discarded {
+                                onset: utterance.onset,
+                                end: utterance.end,
+                                reason: e.to_string(),
+                            }
+                        }
+                        Err(e) => return Err(e.into()),
+                    };
+                    push(
+                        &mut queue,
+                        time + script.scoring_seconds,
+                        Due::Input(Input::Utterance(event)),
+                    );
+                }
+            }
+            if session.current_stage() != stage || session.outcome().is_some() {
+                return Ok(());
+            }
+        }
+        step(session, Input::Tick, clock)?;
+        if let Some((teacher, spec)) = teacher.as_mut() {
+            let offset = session.time(clock) - clock.now();
+            for shown in session.take_shown_steps() {
+                let seen = shown.time - offset;
+                let reaction = teacher
+                    .watch(&shown.observation, shown.action, seen)
+                    .map_err(|problem| ScriptError::Invalid {
+                        file: script.source.display().to_string(),
+                        field: "teacher".into(),
+                        problem,
+                    })?;
+                let Some(reaction) = reaction else { continue };
+                let at = reaction.event.time.max(clock.now());
+                let value = reaction.event.value;
+                if !spoken {
+                    if let Some(key) = nearest_key(&protocol.keys, value) {
+                        push(&mut queue, at, Due::Key(key));
+                    }
+                } else if let Some(clips) = &spec.clips
+                    && at >= speaking_until + spec.min_gap_seconds
+                    && value != 0.0
+                {
+                    let (list, next) = if value > 0.0 {
+                        (&clips.positive, &mut next_positive)
+                    } else {
+                        (&clips.negative, &mut next_negative)
+                    };
+                    let wav = list[*next % list.len()].clone();
+                    *next += 1;
+                    speaking_until = at + script.wav(&wav).duration();
+                    push(&mut queue, at, Due::Wav(wav));
+                }
+            }
+        }
+    }
+}
+
+/// Identifies an utterance by its samples (for reusing its transcript).
+fn samples_key(samples: &[f32]) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    samples.len().hash(&mut h);
+    for x in samples {
+        x.to_bits().hash(&mut h);
+    }
+    h.finish()
+}
+
+/// Runs a recording through the capture pipeline as if heard from `start` on, and returns
+/// what the session should receive when: the speech onset as soon as the detector is sure,
+/// and each finished utterance (to transcribe and score) when the detector closes it.
+/// With push-to-talk the participant holds the key for the whole recording.
+fn capture(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(f64, Due)> {
+    let mut pipeline =
+        CapturePipeline::new(SAMPLE_RATE, 1, mode, start).expect("16 kHz mono is supported");
+    let mut events = Vec::new();
+    pipeline.press(start, &mut events);
+    for chunk in audio.samples.chunks((SAMPLE_RATE / 100) as usize) {
+        pipeline.push(chunk, &mut events);
+    }
+    pipeline.release(start + audio.duration(), &mut events);
+    pipeline.finish(&mut events);
+    events
+        .into_iter()
+        .filter_map(|e| match e {
+            CaptureEvent::Speech(VadEvent::SpeechStarted { onset, detected_at }) => Some((
+                detected_at,
+                Due::Input(Input::Utterance(UtteranceEvent::SpeechStarted { onset })),
+            )),
+            CaptureEvent::Speech(VadEvent::Utterance(u)) => Some((u.emitted_at, Due::Score(u))),
+            _ => None,
+        })
+        .collect()
+}

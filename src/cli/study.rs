@@ -1,0 +1,273 @@
+//! `tamer-lab study`: plan the condition orders, run or resume a session headless from a
+//! script, and export the logs as tidy CSV tables.
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use tamer_models::ModelsDir;
+use tamer_speech::{SpeechPipeline, TranscriberConfig};
+use tamer_study::{
+    Durability, Event, Protocol, Script, Session, VirtualClock, read_log, run_script,
+};
+
+#[derive(Debug, Subcommand)]
+pub enum StudyCommand {
+    /// Print which participant gets which condition order.
+    Plan(PlanArgs),
+    /// Run one participant's session (headless, from a script, on a virtual clock).
+    Run(RunArgs),
+    /// Continue an interrupted session after its last completed phase.
+    Resume(RunArgs),
+    /// Write tidy CSV tables (participants, sessions, conditions, episodes, evaluations,
+    /// feedback, questionnaire items and scores, outcomes) from every session log.
+    Export(ExportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// The protocol file, e.g. study_protocols/mountain_car.json.
+    #[arg(long)]
+    protocol: PathBuf,
+    /// How many participants to plan for (numbered P01, P02, ...).
+    #[arg(long, default_value_t = 12)]
+    participants: u32,
+    /// Print one JSON object per participant instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The protocol file, e.g. study_protocols/mountain_car.json.
+    #[arg(long)]
+    protocol: PathBuf,
+    /// The participant id: letters, digits, '-' or '_' ending in a number, e.g. P07.
+    #[arg(long)]
+    participant: String,
+    /// Where session logs go: <data>/<protocol id>/<participant>/session.jsonl.
+    #[arg(long, default_value = "study_data")]
+    data: PathBuf,
+    /// Run without a window, driven by --script on a virtual clock.
+    #[arg(long)]
+    headless: bool,
+    /// The headless script (schema in crates/tamer-study/src/headless.rs), e.g.
+    /// study_protocols/scripts/demo_headless.json.
+    #[arg(long)]
+    script: Option<PathBuf>,
+    /// Models directory (default: $TAMER_LAB_MODELS_DIR, else the user cache dir).
+    #[arg(long)]
+    models_dir: Option<PathBuf>,
+    /// Force the log to disk after every event, as sessions with people do. By default a
+    /// headless run forces it at most every 100 ms and at every stage end (each event is
+    /// still written at once, so a killed process loses nothing); see tamer_study::Durability.
+    #[arg(long)]
+    fsync_every_event: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The data directory the sessions wrote to (the --data of `study run`).
+    data_dir: PathBuf,
+    /// Where the CSV files go (created if needed).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(command: StudyCommand) -> anyhow::Result<()> {
+    match command {
+        StudyCommand::Plan(args) => plan(args),
+        StudyCommand::Run(args) => session(args, false),
+        StudyCommand::Resume(args) => session(args, true),
+        StudyCommand::Export(args) => export(args),
+    }
+}
+
+fn plan(args: PlanArgs) -> anyhow::Result<()> {
+    let protocol = Protocol::load(&args.protocol)?;
+    let rows = protocol.plan(args.participants);
+    if args.json {
+        for row in &rows {
+            println!(
+                "{}",
+                serde_json::to_string(row).context("serialising the plan")?
+            );
+        }
+        return Ok(());
+    }
+    println!(
+        "{} ({}), domain {}, order policy {}",
+        protocol.id,
+        args.protocol.display(),
+        protocol.domain.kind(),
+        serde_json::to_value(&protocol.order)?["policy"]
+            .as_str()
+            .unwrap_or("?")
+    );
+    let width = rows.iter().map(|r| r.participant.len()).max().unwrap_or(3);
+    for row in &rows {
+        let order: Vec<&str> = row.order.iter().map(|c| c.id()).collect();
+        println!("{:width$}  {}", row.participant, order.join(" -> "));
+    }
+    Ok(())
+}
+
+/// Runs (or resumes) a headless session and prints what it did.
+fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
+    let Some(script_path) = args.script.as_ref().filter(|_| args.headless) else {
+        bail!(
+            "only headless sessions run from the command line: pass --headless --script S.json \
+             (e.g. study_protocols/scripts/demo_headless.json); sessions with a window run in \
+             the GUI"
+        );
+    };
+    let wall = Instant::now();
+    let protocol = Protocol::load(&args.protocol)?;
+    let script = Script::load(script_path, &protocol)?;
+    let mut speech = if script.plays_speech() {
+        let models = ModelsDir::resolve(args.models_dir.clone());
+        let config = TranscriberConfig {
+            threads: 2,
+            ..TranscriberConfig::default()
+        };
+        Some(SpeechPipeline::installed(&models, config).with_context(|| {
+            format!(
+                "{} plays recorded speech, which needs the speech models in {}",
+                script_path.display(),
+                models.root().display()
+            )
+        })?)
+    } else {
+        None
+    };
+    let needs_teacher = script.blocks.values().any(|b| b.teacher.is_some());
+    let oracle = if needs_teacher {
+        Some(tamer_teacher::simulation::oracle_for(
+            protocol.domain.kind(),
+        )?)
+    } else {
+        None
+    };
+    let mut clock = VirtualClock::default();
+    let mut session = if resume {
+        Session::resume(protocol, &args.data, &args.participant, &clock)?
+    } else {
+        Session::start(protocol, &args.data, &args.participant, &clock)?
+    };
+    if !args.fsync_every_event {
+        session.set_durability(Durability::Grouped {
+            max_wait: std::time::Duration::from_millis(100),
+        });
+    }
+    let log = session.log_path().to_owned();
+    let bar = ProgressBar::new(session.stages().len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed:>4} [{bar:30}] {pos}/{len} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let summary = run_script(
+        &mut session,
+        &mut clock,
+        &script,
+        speech.as_mut(),
+        oracle,
+        &mut |index, _, name| {
+            bar.set_position(index as u64);
+            bar.set_message(name.to_owned());
+        },
+    )
+    .with_context(|| format!("the session log so far is intact at {}", log.display()))?;
+    bar.finish_and_clear();
+    report(&log, &summary, wall.elapsed().as_secs_f64(), args.json)
+}
+
+/// Prints the outcome, each condition's agent score and the speech heard.
+fn report(
+    log: &Path,
+    summary: &tamer_study::RunSummary,
+    wall_s: f64,
+    json: bool,
+) -> anyhow::Result<()> {
+    let records = read_log(log)?.records;
+    let evaluations: Vec<(String, f64)> = records
+        .iter()
+        .filter_map(|r| match &r.event {
+            Event::Evaluation {
+                condition,
+                mean_return,
+                ..
+            } => Some((condition.id().to_owned(), *mean_return)),
+            _ => None,
+        })
+        .collect();
+    let outcome = records
+        .iter()
+        .rev()
+        .find_map(|r| match r.event {
+            Event::SessionFinished => Some("finished"),
+            Event::SessionAborted => Some("aborted"),
+            Event::ConsentDeclined => Some("consent declined"),
+            _ => None,
+        })
+        .unwrap_or("incomplete");
+    if json {
+        let value = serde_json::json!({
+            "log": log,
+            "outcome": outcome,
+            "events": records.len(),
+            "virtual_seconds": summary.seconds,
+            "wall_seconds": wall_s,
+            "keys": summary.keys,
+            "utterances": summary.utterances,
+            "discarded_utterances": summary.discarded,
+            "transcribed_utterances": summary.transcribed,
+            "evaluations": evaluations,
+        });
+        println!("{value}");
+        return Ok(());
+    }
+    println!(
+        "{outcome}: {} events in {} ({:.0} s of session time in {wall_s:.1} s)",
+        records.len(),
+        log.display(),
+        summary.seconds
+    );
+    for (condition, mean) in &evaluations {
+        println!("  {condition:<18} agent score (mean greedy return) {mean:8.2}");
+    }
+    println!(
+        "  {} key presses, {} utterances scored ({} transcribed, the rest repeats), {} without words",
+        summary.keys,
+        summary.utterances.len(),
+        summary.transcribed,
+        summary.discarded
+    );
+    for (text, score) in &summary.utterances {
+        println!("    {score:+.2}  {text:?}");
+    }
+    Ok(())
+}
+
+fn export(args: ExportArgs) -> anyhow::Result<()> {
+    if tamer_study::export::find_logs(&args.data_dir)?.is_empty() {
+        bail!(
+            "no session logs under {} (expected <data>/<protocol>/<participant>/session.jsonl)",
+            args.data_dir.display()
+        );
+    }
+    let summary = tamer_study::export::export(&args.data_dir, &args.out)?;
+    println!(
+        "{} session(s) from {}",
+        summary.sessions,
+        args.data_dir.display()
+    );
+    for (path, rows) in &summary.tables {
+        println!("  {:>7} rows  {}", rows, path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,172 @@
+//! Bad input to `tamer-lab study`: a clear message naming the file and field, a non-zero
+//! exit, and whatever was already written left intact.
+mod study_common;
+use std::path::Path;
+use study_common::*;
+
+fn run_args<'a>(protocol: &'a str, data: &'a str, script: &'a str, who: &'a str) -> Vec<&'a str> {
+    vec![
+        "study",
+        "run",
+        "--protocol",
+        protocol,
+        "--participant",
+        who,
+        "--data",
+        data,
+        "--headless",
+        "--script",
+        script,
+    ]
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = tamer_lab(args);
+    assert!(
+        !out.status.success(),
+        "tamer-lab {} succeeded",
+        args.join(" ")
+    );
+    String::from_utf8(out.stderr).unwrap()
+}
+
+fn write(dir: &Path, name: &str, value: &serde_json::Value) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, value.to_string()).unwrap();
+    path.to_str().unwrap().to_owned()
+}
+
+#[test]
+fn broken_protocols_name_the_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = short_protocol(dir.path(), 50, serde_json::json!({"episodes": 1}), 1, &[]);
+    let text = std::fs::read_to_string(&good).unwrap();
+    let unknown = dir.path().join("unknown.json");
+    std::fs::write(
+        &unknown,
+        text.replacen("\"nlp-pauses\"", "\"nlp-pause\"", 1),
+    )
+    .unwrap();
+    let err = fails(&["study", "plan", "--protocol", unknown.to_str().unwrap()]);
+    assert!(
+        err.contains("unknown.json") && err.contains("conditions[3].condition"),
+        "{err}"
+    );
+    assert!(
+        err.contains("nlp-pauses"),
+        "the allowed names are listed: {err}"
+    );
+    let torn = dir.path().join("torn.json");
+    std::fs::write(&torn, &text[..text.len() / 2]).unwrap();
+    let err = fails(&["study", "plan", "--protocol", torn.to_str().unwrap()]);
+    assert!(err.contains("torn.json") && err.contains("field"), "{err}");
+}
+
+#[test]
+fn a_broken_questionnaire_file_refuses_the_session_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let forms = dir.path().join("forms");
+    std::fs::create_dir(&forms).unwrap();
+    let sus = std::fs::read_to_string(format!("{ROOT}/study_protocols/questionnaires/sus.json"))
+        .unwrap()
+        .replacen("\"items\"", "\"itemz\"", 1);
+    std::fs::write(forms.join("sus.json"), sus).unwrap();
+    let protocol = short_protocol(dir.path(), 50, serde_json::json!({"episodes": 1}), 1, &[]);
+    let mut p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&protocol).unwrap()).unwrap();
+    p["questionnaires"]["dir"] = forms.to_str().unwrap().into();
+    let protocol = write(dir.path(), "p.json", &p);
+    let script = write(dir.path(), "s.json", &serde_json::json!({}));
+    let data = dir.path().join("data");
+    let err = fails(&run_args(&protocol, data.to_str().unwrap(), &script, "P01"));
+    assert!(err.contains("sus.json") && err.contains("itemz"), "{err}");
+    assert!(
+        !data.join("short/P01").exists(),
+        "the participant id was used up"
+    );
+}
+
+#[test]
+fn a_missing_wav_and_an_unwritable_data_dir_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let protocol = short_protocol(dir.path(), 50, serde_json::json!({"episodes": 1}), 1, &[]);
+    let protocol = protocol.to_str().unwrap();
+    let script = write(
+        dir.path(),
+        "s.json",
+        &serde_json::json!({"blocks": {"nlp": {"events": [
+            {"at": 1.0, "wav": clip("good_job.wav")},
+            {"at": 2.0, "wav": "no_such_clip.wav"}
+        ]}}}),
+    );
+    let data = dir.path().join("data");
+    let err = fails(&run_args(protocol, data.to_str().unwrap(), &script, "P01"));
+    assert!(
+        err.contains("s.json") && err.contains("blocks.nlp.events[1].wav"),
+        "{err}"
+    );
+    assert!(err.contains("no_such_clip.wav"), "{err}");
+    assert!(!data.exists());
+
+    // A data directory under a plain file cannot be created.
+    let ok_script = write(
+        dir.path(),
+        "ok.json",
+        &serde_json::json!({"answers": {"sus": sus(3)}}),
+    );
+    let file = dir.path().join("plain-file");
+    std::fs::write(&file, "not a folder").unwrap();
+    let bad_data = file.join("data");
+    let err = fails(&run_args(
+        protocol,
+        bad_data.to_str().unwrap(),
+        &ok_script,
+        "P01",
+    ));
+    assert!(err.contains(bad_data.to_str().unwrap()), "{err}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a folder");
+}
+
+#[test]
+fn a_script_that_stops_short_keeps_the_log_and_the_id_and_resume_finishes() {
+    let dir = tempfile::tempdir().unwrap();
+    let protocol = short_protocol(dir.path(), 50, serde_json::json!({"episodes": 1}), 1, &[]);
+    let protocol = protocol.to_str().unwrap();
+    let data = dir.path().join("data");
+    let data = data.to_str().unwrap();
+    // No SUS answers: the session stops at the first form.
+    let stops = write(dir.path(), "stops.json", &serde_json::json!({}));
+    let err = fails(&run_args(protocol, data, &stops, "P01"));
+    assert!(
+        err.contains("stops.json") && err.contains("answers.sus"),
+        "{err}"
+    );
+    assert!(err.contains("session.jsonl"), "where the data are: {err}");
+    let log = Path::new(data).join("short/P01/session.jsonl");
+    let written = std::fs::read(&log).unwrap();
+    let lines = log_lines(&log);
+    assert_eq!(lines.last().unwrap()["event"], "stage_started");
+    assert_eq!(
+        lines.last().unwrap()["name"],
+        "questionnaire sus after deep-tamer"
+    );
+    // The id is taken now, and refusing it changes nothing.
+    let full = write(
+        dir.path(),
+        "full.json",
+        &serde_json::json!({"answers": {"sus": sus(3)}}),
+    );
+    let err = fails(&run_args(protocol, data, &full, "P01"));
+    assert!(err.contains("P01") && err.contains("resume"), "{err}");
+    assert_eq!(std::fs::read(&log).unwrap(), written);
+    // Resuming with a complete script finishes the session after what was written.
+    let mut resume = run_args(protocol, data, &full, "P01");
+    resume[1] = "resume";
+    tamer_lab_ok(&resume);
+    let after = std::fs::read(&log).unwrap();
+    assert_eq!(&after[..written.len()], &written[..]);
+    let lines = log_lines(&log);
+    assert_eq!(events(&lines, "session_resumed").len(), 1);
+    assert_eq!(events(&lines, "questionnaire").len(), 4);
+    assert_eq!(lines.last().unwrap()["event"], "session_finished");
+}
