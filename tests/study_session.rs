@@ -240,4 +240,45 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
         assert_eq!(t["reason"], "minutes");
         assert!((30.0..30.2).contains(&f(&t["seconds"])), "{t}");
     }
+
+    // The export the analysis reads: one outcome row per condition, one feedback row per
+    // event, speech with its transcript and the oracle's verdict on the step it refers to.
+    let export = dir.path().join("export");
+    tamer_lab_ok(&[
+        "study",
+        "export",
+        data.to_str().unwrap(),
+        "--out",
+        export.to_str().unwrap(),
+    ]);
+    let mut outcomes = csv::Reader::from_path(export.join("outcomes.csv")).unwrap();
+    let rows: Vec<Vec<String>> = outcomes
+        .records()
+        .map(|r| r.unwrap().iter().take(5).map(str::to_owned).collect())
+        .collect();
+    let want: Vec<Vec<String>> = [
+        ["P03", "mountain-car", "nlp", "1", "50"],
+        ["P03", "mountain-car", "nlp-pauses", "2", "100"],
+        ["P03", "mountain-car", "deep-tamer-pauses", "3", "75"],
+        ["P03", "mountain-car", "deep-tamer", "4", "25"],
+    ]
+    .iter()
+    .map(|r| r.map(str::to_owned).to_vec())
+    .collect();
+    assert_eq!(rows, want);
+    let mut fb = csv::Reader::from_path(export.join("feedback.csv")).unwrap();
+    let header = fb.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let fb: Vec<csv::StringRecord> = fb.records().map(Result::unwrap).collect();
+    assert_eq!(fb.len(), 4 + 5);
+    let speech: Vec<&csv::StringRecord> = fb
+        .iter()
+        .filter(|r| &r[col("source")] == "speech")
+        .collect();
+    assert_eq!(speech.len(), 4);
+    for r in &speech {
+        assert!(!r[col("transcript")].is_empty());
+        let oracle: f64 = r[col("oracle_value")].parse().unwrap();
+        assert!((-2.0..=2.0).contains(&oracle));
+    }
 }

@@ -130,17 +130,17 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
     let script = Script::load(script_path, &protocol)?;
     let mut speech = if script.plays_speech() {
         let models = ModelsDir::resolve(args.models_dir.clone());
-        let config = TranscriberConfig {
-            threads: 2,
-            ..TranscriberConfig::default()
-        };
-        Some(SpeechPipeline::installed(&models, config).with_context(|| {
-            format!(
-                "{} plays recorded speech, which needs the speech models in {}",
-                script_path.display(),
-                models.root().display()
-            )
-        })?)
+        Some(
+            SpeechPipeline::installed(&models, TranscriberConfig::default()).with_context(
+                || {
+                    format!(
+                        "{} plays recorded speech, which needs the speech models in {}",
+                        script_path.display(),
+                        models.root().display()
+                    )
+                },
+            )?,
+        )
     } else {
         None
     };

@@ -5,7 +5,7 @@
 //!
 //! | file | one row per | columns |
 //! |---|---|---|
-//! | `participants.csv` | participant | participant, protocol, domain, number, order, then each score and category of the forms filled in outside a condition (demographics, NARS with `nars_total` = S1 + S2 + S3, Mini-IPIP, teaching experience) |
+//! | `participants.csv` | participant | participant, protocol, domain, number, order, then each score and category of the forms filled in outside a condition (demographics, NARS with `nars_total` = S1 + S2 + S3, Mini-IPIP, teaching experience; an ordered choice such as education gives its rank under its name and the choice under `<name>_label`) |
 //! | `sessions.csv` | session log | participant, protocol, protocol_file, domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes |
 //! | `conditions.csv` | participant x condition trained | participant, domain, condition, condition_position (1-based), episodes, training_seconds, end_reason, feedback_events, key_feedback, speech_feedback, agent_score |
 //! | `episodes.csv` | training episode | participant, domain, condition, condition_position, episode, episode_return, steps, training_seconds |
@@ -333,7 +333,13 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                             category.clone(),
                         ]);
                         if condition.is_none() {
-                            covariate(&mut p, instrument, name, category.clone());
+                            // An ordered choice has its rank under the bare name already.
+                            let label = if s.values.contains_key(name) {
+                                format!("{name}_label")
+                            } else {
+                                name.clone()
+                            };
+                            covariate(&mut p, instrument, &label, category.clone());
                         }
                     }
                     if condition.is_none()
