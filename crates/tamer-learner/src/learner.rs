@@ -543,7 +543,9 @@ mod tests {
 
     #[test]
     fn feedback_trains_toward_its_value_and_credits_ten_pairs() {
-        let mut learner = tiny(LearnerConfig::nlp());
+        let mut config = LearnerConfig::nlp();
+        config.replay.replay_every = 10;
+        let mut learner = tiny(config);
         for i in 0..15 {
             learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
         }
@@ -565,7 +567,7 @@ mod tests {
         let after = learner.predict(&[0.25]).unwrap()[0];
         assert!(after < before - 0.02, "{before} -> {after}");
         assert_eq!(learner.buffered_windows(), 50);
-        // Replay runs every 10th environment step.
+        // With replay_every = 10, replay runs every 10th environment step.
         let ran: Vec<bool> = (0..20)
             .map(|_| learner.on_env_step().unwrap().is_some())
             .collect();
