@@ -1,0 +1,50 @@
+// The training scene: lit (or flat) triangles into an offscreen target, then a blit of that
+// target into egui's render pass.
+
+struct Uniforms {
+    view_proj: mat4x4<f32>,
+    // xyz: unit direction towards the light; w: 1 to encode the output as sRGB by hand
+    // (for a non-sRGB target, which egui prefers), 0 when the target encodes itself.
+    light: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> u: Uniforms;
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) normal: vec3<f32>,
+    @location(1) color: vec4<f32>,
+};
+
+@vertex
+fn vs_mesh(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>,
+           @location(2) color: vec4<f32>) -> VsOut {
+    var out: VsOut;
+    out.clip = u.view_proj * vec4<f32>(position, 1.0);
+    out.normal = normal;
+    out.color = color;
+    return out;
+}
+
+fn encode(c: vec3<f32>) -> vec3<f32> {
+    if (u.light.w < 0.5) {
+        return c;
+    }
+    let lo = c * 12.92;
+    let hi = 1.055 * pow(c, vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(hi, lo, c <= vec3<f32>(0.0031308));
+}
+
+@fragment
+fn fs_mesh(in: VsOut) -> @location(0) vec4<f32> {
+    var rgb = in.color.rgb;
+    let len = length(in.normal);
+    if (len > 0.5) {
+        let n = in.normal / len;
+        // Half-Lambert diffuse plus a sky ambient, so faces turned away still read.
+        let diffuse = max(dot(n, u.light.xyz), 0.0);
+        let ambient = 0.35 + 0.15 * n.z;
+        rgb = rgb * (ambient + 0.75 * diffuse);
+    }
+    return vec4<f32>(encode(rgb), in.color.a);
+}

@@ -1,0 +1,121 @@
+//! Owned copies of what the engine says to show, so the worker thread can hand a frame's
+//! worth of state to the render thread without either waiting for the other.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use tamer_env::Snapshot;
+use tamer_learner::Condition;
+use tamer_questionnaires::Instrument;
+use tamer_study::{Block, FeedbackSource, Outcome, Screen, Status, View};
+
+/// An owned [`Screen`].
+#[derive(Clone, Debug)]
+pub enum ScreenView {
+    /// Welcome and consent.
+    Welcome {
+        /// The text.
+        text: String,
+    },
+    /// A form to fill in.
+    Questionnaire {
+        /// The instrument (shared: the same form is published many times).
+        instrument: Arc<Instrument>,
+        /// The condition just finished.
+        condition: Option<Condition>,
+        /// Why the last submission was refused.
+        problems: Option<String>,
+    },
+    /// Text before a block.
+    Instructions {
+        /// The block.
+        block: Block,
+        /// The text.
+        text: String,
+    },
+    /// Training with `block`'s feedback channel.
+    Training {
+        /// The block.
+        block: Block,
+    },
+    /// The last screen.
+    Debrief {
+        /// The text.
+        text: String,
+    },
+    /// Nothing more to do.
+    Ended(Outcome),
+}
+
+/// An owned [`View`].
+#[derive(Clone, Debug)]
+pub struct SessionView {
+    /// The current screen.
+    pub screen: ScreenView,
+    /// Current stage index and stage count.
+    pub stage: (usize, usize),
+    /// Whether and why the agent is halted.
+    pub status: Status,
+    /// What to draw, while training.
+    pub snapshot: Option<Snapshot>,
+    /// The last utterance's transcript and score.
+    pub last_utterance: Option<(String, f64)>,
+    /// Completed episodes and the episode budget.
+    pub episodes: Option<(u32, Option<u32>)>,
+    /// Seconds of training left.
+    pub time_left: Option<f64>,
+}
+
+impl SessionView {
+    /// Copies `view`; instruments are shared through `instruments` (keyed by id) so a form is
+    /// cloned once per session, not once per frame.
+    pub fn copy(view: &View<'_>, instruments: &mut BTreeMap<String, Arc<Instrument>>) -> Self {
+        let screen = match &view.screen {
+            Screen::Welcome { text } => ScreenView::Welcome {
+                text: (*text).to_owned(),
+            },
+            Screen::Questionnaire {
+                instrument,
+                condition,
+                problems,
+            } => ScreenView::Questionnaire {
+                instrument: instruments
+                    .entry(instrument.id.clone())
+                    .or_insert_with(|| Arc::new((*instrument).clone()))
+                    .clone(),
+                condition: *condition,
+                problems: problems.map(str::to_owned),
+            },
+            Screen::Instructions { block, text } => ScreenView::Instructions {
+                block: *block,
+                text: text.clone(),
+            },
+            Screen::Training { block } => ScreenView::Training { block: *block },
+            Screen::Debrief { text } => ScreenView::Debrief {
+                text: (*text).to_owned(),
+            },
+            Screen::Ended(outcome) => ScreenView::Ended(*outcome),
+        };
+        Self {
+            screen,
+            stage: view.stage,
+            status: view.status,
+            snapshot: view.snapshot.clone(),
+            last_utterance: view.last_utterance.map(|(t, s)| (t.to_owned(), s)),
+            episodes: view.episodes,
+            time_left: view.time_left,
+        }
+    }
+}
+
+/// One feedback event as the engine logged it, for the HUD's flash.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FeedbackNote {
+    /// Session-clock time it was logged.
+    pub time: f64,
+    /// Key or speech.
+    pub source: FeedbackSource,
+    /// The value given to the learner.
+    pub value: f64,
+    /// What was said, for speech.
+    pub transcript: Option<String>,
+}

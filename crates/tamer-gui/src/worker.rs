@@ -1,0 +1,690 @@
+//! The worker thread: it owns the study [`Session`] (and with it the environment and the
+//! learner), the microphone and the channel to the speech thread, and publishes an owned
+//! [`Published`] state after every change. The render loop only sends [`Command`]s and reads
+//! the latest [`Published`]; it never waits for the learner, the microphone or Whisper.
+//!
+//! Speech has a thread of its own, so transcribing an utterance (hundreds of milliseconds)
+//! never holds up the agent's steps.
+
+use crate::view::{FeedbackNote, SessionView};
+use crossbeam_channel::{Receiver, Sender, never, unbounded};
+use std::collections::{BTreeMap, VecDeque};
+use std::io::{BufRead, BufReader, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+use tamer_audio::{
+    CaptureEvent, MicConfig, Microphone, PushToTalkConfig, SegmentMode, Utterance, VadConfig,
+    VadEvent,
+};
+use tamer_learner::Condition;
+use tamer_models::ModelsDir;
+use tamer_speech::{SpeechPipeline, SpokenFeedback, TranscriberConfig};
+use tamer_study::{
+    Clock, Event, Input, MicrophoneMode, Protocol, Record, Session, UtteranceEvent, VirtualClock,
+    step,
+};
+
+/// The session clock, shared by the worker, the microphone and (in tests) the test itself.
+pub type SharedClock = Arc<dyn Clock + Send + Sync>;
+
+/// A clock that moves only when a test says so: a [`VirtualClock`] that can be shared.
+#[derive(Debug, Default)]
+pub struct ManualClock(Mutex<VirtualClock>);
+
+impl ManualClock {
+    /// A clock reading `start` seconds.
+    pub fn starting_at(start: f64) -> Self {
+        Self(Mutex::new(VirtualClock::starting_at(start)))
+    }
+
+    /// Moves the clock forward by `seconds`.
+    pub fn advance(&self, seconds: f64) {
+        self.0.lock().expect("clock lock").advance(seconds);
+    }
+}
+
+impl Clock for ManualClock {
+    fn now(&self) -> f64 {
+        self.0.lock().expect("clock lock").now()
+    }
+}
+
+/// How the worker is set up.
+#[derive(Clone)]
+pub struct WorkerConfig {
+    /// The session clock (the wall clock in a real session).
+    pub clock: SharedClock,
+    /// Where the speech models are.
+    pub models: ModelsDir,
+    /// Open the default microphone (off in headless tests: there is no sound card).
+    pub microphone: bool,
+    /// Load the speech pipeline (Whisper and the sentiment model) on the speech thread.
+    pub speech: bool,
+    /// Told to repaint whenever a new state is published.
+    pub repaint: Option<egui::Context>,
+}
+
+/// What to start: a protocol file, a participant and the data folder.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartRequest {
+    /// The protocol file.
+    pub protocol: PathBuf,
+    /// The participant id (`P07`, ...).
+    pub participant: String,
+    /// Logs go to `<data_dir>/<protocol id>/<participant>/session.jsonl`.
+    pub data_dir: PathBuf,
+    /// Continue an interrupted session instead of starting a new one.
+    pub resume: bool,
+}
+
+/// A request from the render thread.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Command {
+    /// Start (or resume) a session.
+    Start(StartRequest),
+    /// An input for the session engine.
+    Input(Input),
+    /// Push-to-talk pressed.
+    TalkPress,
+    /// Push-to-talk released.
+    TalkRelease,
+    /// Play a recorded WAV file into the speech path as if heard from now on (the device
+    /// check without a microphone, and tests): it goes through the same meter, voice
+    /// detector, transcriber and scorer as live speech.
+    PlayRecording(PathBuf),
+    /// Close the session (after it ended) and go back to the start screen.
+    CloseSession,
+    /// Step the engine to the clock's time and publish (a virtual clock moved).
+    Tick,
+}
+
+/// The microphone's state, for the meter and the warnings.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MicState {
+    /// Not used (headless).
+    Off,
+    /// Capturing from this device.
+    Live {
+        /// The device's name.
+        device: String,
+    },
+    /// It could not be opened.
+    Failed(String),
+    /// It stopped during the session.
+    Lost(String),
+}
+
+/// The speech pipeline's state.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SpeechState {
+    /// Not loaded (headless).
+    Off,
+    /// Loading the models.
+    Loading,
+    /// Warm and ready.
+    Ready,
+    /// The models are missing or broken: the message says what to run.
+    Unavailable(String),
+}
+
+/// What was last heard and scored, on any screen (the start screen's say-something test).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Heard {
+    /// A scored utterance.
+    Scored(SpokenFeedback),
+    /// An utterance without words (noise, a cough).
+    NoWords {
+        /// Speech onset.
+        onset: f64,
+    },
+    /// Transcription failed.
+    Failed(String),
+}
+
+/// Facts about the running session that do not change while it runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SessionInfo {
+    /// The participant id.
+    pub participant: String,
+    /// Protocol id.
+    pub protocol_id: String,
+    /// Protocol title.
+    pub protocol_title: String,
+    /// The participant's condition order.
+    pub order: Vec<Condition>,
+    /// Feedback keys and their values.
+    pub keys: BTreeMap<String, f64>,
+    /// How speech is delimited.
+    pub microphone: MicrophoneMode,
+    /// The log file.
+    pub log_path: PathBuf,
+}
+
+/// Everything the render thread shows, as of `seq`.
+#[derive(Clone, Debug)]
+pub struct Published {
+    /// The number of the last command handled (0 before any).
+    pub seq: u64,
+    /// The session clock when this was published.
+    pub now: f64,
+    /// The running session, if any.
+    pub session: Option<SessionInfo>,
+    /// What the engine says to show.
+    pub view: Option<SessionView>,
+    /// The most recent feedback events, oldest first.
+    pub feedback: Vec<FeedbackNote>,
+    /// The last input the engine ignored and why (e.g. a key in a spoken condition).
+    pub notice: Option<(f64, String)>,
+    /// Mean evaluation returns of the conditions done so far.
+    pub evaluations: Vec<(Condition, f64)>,
+    /// The microphone.
+    pub mic: MicState,
+    /// The last meter reading, 0..1 (see [`tamer_audio::Level::meter_fraction`]).
+    pub level: f32,
+    /// Whether push-to-talk is held.
+    pub talking: bool,
+    /// The speech pipeline.
+    pub speech: SpeechState,
+    /// Utterances waiting for or in transcription.
+    pub scoring: usize,
+    /// The last utterance heard.
+    pub heard: Option<Heard>,
+    /// The last error (a session that would not start, a log that failed).
+    pub error: Option<String>,
+}
+
+impl Published {
+    fn initial(speech: bool, now: f64) -> Self {
+        Self {
+            seq: 0,
+            now,
+            session: None,
+            view: None,
+            feedback: Vec::new(),
+            notice: None,
+            evaluations: Vec::new(),
+            mic: MicState::Off,
+            level: 0.0,
+            talking: false,
+            speech: if speech {
+                SpeechState::Loading
+            } else {
+                SpeechState::Off
+            },
+            scoring: 0,
+            heard: None,
+            error: None,
+        }
+    }
+}
+
+/// The latest published state and a condition variable for [`Worker::wait_for`].
+type Board = Arc<(Mutex<Arc<Published>>, Condvar)>;
+
+/// Handle to the worker thread; dropping it stops the thread.
+pub struct Worker {
+    commands: Sender<(u64, Option<Command>)>,
+    board: Board,
+    next_seq: u64,
+    clock: SharedClock,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Worker {
+    /// Starts the worker (and, if configured, the speech thread and the microphone).
+    pub fn spawn(config: WorkerConfig) -> Self {
+        let (tx, rx) = unbounded();
+        let board: Board = Arc::new((
+            Mutex::new(Arc::new(Published::initial(
+                config.speech,
+                config.clock.now(),
+            ))),
+            Condvar::new(),
+        ));
+        let clock = config.clock.clone();
+        let thread_board = board.clone();
+        let thread = std::thread::Builder::new()
+            .name("tamer-gui worker".into())
+            .spawn(move || State::new(config, thread_board).run(rx))
+            .expect("spawning the worker thread");
+        Self {
+            commands: tx,
+            board,
+            next_seq: 1,
+            clock,
+            thread: Some(thread),
+        }
+    }
+
+    /// Sends a command; returns its sequence number (see [`Worker::wait_for`]).
+    pub fn send(&mut self, command: Command) -> u64 {
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        let _ = self.commands.send((seq, Some(command)));
+        seq
+    }
+
+    /// The latest published state (a cheap clone of an `Arc`; never waits for the worker
+    /// beyond the instant it takes to swap a pointer).
+    pub fn latest(&self) -> Arc<Published> {
+        self.board.0.lock().expect("board lock").clone()
+    }
+
+    /// Blocks until command `seq` has been handled and published, up to `timeout`; for
+    /// tests and tools, never the render loop. Returns the state, or `None` on time-out.
+    pub fn wait_for(&self, seq: u64, timeout: Duration) -> Option<Arc<Published>> {
+        let (lock, cvar) = &*self.board;
+        let guard = lock.lock().expect("board lock");
+        let (guard, result) = cvar
+            .wait_timeout_while(guard, timeout, |p| p.seq < seq)
+            .expect("board lock");
+        (!result.timed_out()).then(|| guard.clone())
+    }
+
+    /// The session clock.
+    pub fn clock(&self) -> &SharedClock {
+        &self.clock
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        let _ = self.commands.send((0, None));
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// Messages from the speech thread.
+enum SpeechMsg {
+    Ready,
+    Unavailable(String),
+    Heard(Heard),
+}
+
+/// Reads the session log's new lines as they are appended (the engine's own record of each
+/// feedback event, so the HUD shows exactly what the learner got).
+struct LogTail {
+    reader: BufReader<std::fs::File>,
+    partial: String,
+}
+
+impl LogTail {
+    fn open(path: &Path) -> std::io::Result<Self> {
+        let mut file = std::fs::File::open(path)?;
+        file.seek(SeekFrom::End(0))?;
+        Ok(Self {
+            reader: BufReader::new(file),
+            partial: String::new(),
+        })
+    }
+
+    fn read_new(&mut self) -> Vec<Record> {
+        let mut out = Vec::new();
+        loop {
+            let mut line = std::mem::take(&mut self.partial);
+            match self.reader.read_line(&mut line) {
+                Ok(0) | Err(_) => {
+                    self.partial = line;
+                    return out;
+                }
+                Ok(_) if !line.ends_with('\n') => {
+                    self.partial = line;
+                    return out;
+                }
+                Ok(_) => {
+                    if let Ok(record) = serde_json::from_str::<Record>(&line) {
+                        out.push(record);
+                    }
+                }
+            }
+        }
+    }
+}
+
+struct Running {
+    session: Session,
+    tail: Option<LogTail>,
+}
+
+struct State {
+    config: WorkerConfig,
+    board: Board,
+    published: Published,
+    running: Option<Running>,
+    instruments: BTreeMap<String, Arc<tamer_questionnaires::Instrument>>,
+    mic: Option<Microphone>,
+    mic_mode: Option<MicrophoneMode>,
+    recorded: VecDeque<CaptureEvent>,
+    speech_jobs: Option<Sender<Utterance>>,
+    speech_results: Receiver<SpeechMsg>,
+}
+
+/// How often the worker wakes without a command: steps due at the protocol's rate (10 Hz)
+/// are applied within this, and the level meter updates at the microphone's 20 Hz.
+const WAKE: Duration = Duration::from_millis(20);
+
+impl State {
+    fn new(config: WorkerConfig, board: Board) -> Self {
+        let published = board.0.lock().expect("board lock").as_ref().clone();
+        let (speech_jobs, speech_results) = if config.speech {
+            let (job_tx, job_rx) = unbounded::<Utterance>();
+            let (res_tx, res_rx) = unbounded();
+            let models = config.models.clone();
+            std::thread::Builder::new()
+                .name("tamer-gui speech".into())
+                .spawn(move || speech_thread(&models, &job_rx, &res_tx))
+                .expect("spawning the speech thread");
+            (Some(job_tx), res_rx)
+        } else {
+            (None, never())
+        };
+        let mut state = Self {
+            config,
+            board,
+            published,
+            running: None,
+            instruments: BTreeMap::new(),
+            mic: None,
+            mic_mode: None,
+            recorded: VecDeque::new(),
+            speech_jobs,
+            speech_results,
+        };
+        state.open_mic(MicrophoneMode::VoiceActivity);
+        state
+    }
+
+    fn open_mic(&mut self, mode: MicrophoneMode) {
+        if !self.config.microphone || self.mic_mode == Some(mode) {
+            return;
+        }
+        self.mic = None;
+        let segment = match mode {
+            MicrophoneMode::VoiceActivity => SegmentMode::Vad(VadConfig::default()),
+            MicrophoneMode::PushToTalk => SegmentMode::PushToTalk(PushToTalkConfig::default()),
+        };
+        let clock = self.config.clock.clone();
+        match Microphone::open(MicConfig::new(segment, Arc::new(move || clock.now()))) {
+            Ok(mic) => {
+                self.published.mic = MicState::Live {
+                    device: mic.device_name().to_owned(),
+                };
+                self.mic = Some(mic);
+                self.mic_mode = Some(mode);
+            }
+            Err(e) => {
+                self.published.mic = MicState::Failed(e.to_string());
+                self.mic_mode = Some(mode);
+            }
+        }
+    }
+
+    fn run(mut self, commands: Receiver<(u64, Option<Command>)>) {
+        loop {
+            let mic_events = self.mic.as_ref().map_or_else(never, |m| m.events().clone());
+            let speech_results = self.speech_results.clone();
+            crossbeam_channel::select! {
+                recv(commands) -> msg => match msg {
+                    Ok((seq, Some(command))) => {
+                        self.handle(command);
+                        self.published.seq = seq;
+                    }
+                    Ok((_, None)) | Err(_) => return,
+                },
+                recv(mic_events) -> event => match event {
+                    Ok(event) => self.capture(event),
+                    Err(_) => self.mic = None,
+                },
+                recv(speech_results) -> msg => {
+                    if let Ok(msg) = msg {
+                        self.speech(msg);
+                    }
+                },
+                default(WAKE) => {},
+            }
+            self.release_recorded();
+            self.tick();
+            self.publish();
+        }
+    }
+
+    fn now(&self) -> f64 {
+        self.config.clock.now()
+    }
+
+    fn handle(&mut self, command: Command) {
+        match command {
+            Command::Start(request) => self.start(&request),
+            Command::Input(input) => self.input(input),
+            Command::TalkPress => {
+                if let Some(mic) = &self.mic {
+                    mic.press();
+                    self.published.talking = true;
+                }
+            }
+            Command::TalkRelease => {
+                if let Some(mic) = &self.mic {
+                    mic.release();
+                }
+                self.published.talking = false;
+            }
+            Command::PlayRecording(path) => {
+                let mode = SegmentMode::Vad(VadConfig::default());
+                match tamer_audio::replay_wav(&path, self.now(), &mode) {
+                    Ok(events) => self.recorded.extend(events),
+                    Err(e) => self.published.error = Some(e.to_string()),
+                }
+            }
+            Command::CloseSession => {
+                self.running = None;
+                self.published.session = None;
+                self.published.view = None;
+                self.published.feedback.clear();
+                self.published.notice = None;
+                self.published.evaluations.clear();
+                self.open_mic(MicrophoneMode::VoiceActivity);
+            }
+            Command::Tick => {}
+        }
+    }
+
+    fn start(&mut self, request: &StartRequest) {
+        if self.running.is_some() {
+            self.published.error = Some("a session is already running".into());
+            return;
+        }
+        let protocol = match Protocol::load(&request.protocol) {
+            Ok(p) => p,
+            Err(e) => {
+                self.published.error = Some(e.to_string());
+                return;
+            }
+        };
+        let info = |session: &Session| SessionInfo {
+            participant: session.participant().to_owned(),
+            protocol_id: session.protocol().id.clone(),
+            protocol_title: session.protocol().title.clone(),
+            order: session.order().to_vec(),
+            keys: session.protocol().keys.clone(),
+            microphone: session.protocol().microphone,
+            log_path: session.log_path().to_owned(),
+        };
+        let clock = self.config.clock.clone();
+        let result = if request.resume {
+            Session::resume(protocol, &request.data_dir, &request.participant, &*clock)
+        } else {
+            Session::start(protocol, &request.data_dir, &request.participant, &*clock)
+        };
+        match result {
+            Ok(session) => {
+                let tail = LogTail::open(session.log_path()).ok();
+                self.published.session = Some(info(&session));
+                self.published.error = None;
+                self.open_mic(session.protocol().microphone);
+                self.instruments.clear();
+                self.running = Some(Running { session, tail });
+            }
+            Err(e) => {
+                let hint = if request.resume {
+                    ""
+                } else {
+                    " (to continue that session, press Resume)"
+                };
+                self.published.error = Some(format!("{e}{hint}"));
+            }
+        }
+    }
+
+    fn input(&mut self, input: Input) {
+        let clock = self.config.clock.clone();
+        if let Some(r) = &mut self.running
+            && let Err(e) = step(&mut r.session, input, &*clock)
+        {
+            self.published.error = Some(e.to_string());
+        }
+    }
+
+    fn capture(&mut self, event: CaptureEvent) {
+        match event {
+            CaptureEvent::Level(level) => self.published.level = level.meter_fraction(),
+            CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => {
+                self.input(Input::Utterance(UtteranceEvent::SpeechStarted { onset }));
+            }
+            CaptureEvent::Speech(VadEvent::Utterance(utterance)) => {
+                if let Some(jobs) = &self.speech_jobs {
+                    self.published.scoring += 1;
+                    let _ = jobs.send(utterance);
+                }
+            }
+            CaptureEvent::DeviceLost(e) => {
+                self.mic = None;
+                self.published.mic = MicState::Lost(e.to_string());
+                self.published.level = 0.0;
+            }
+        }
+    }
+
+    fn speech(&mut self, msg: SpeechMsg) {
+        match msg {
+            SpeechMsg::Ready => self.published.speech = SpeechState::Ready,
+            SpeechMsg::Unavailable(why) => self.published.speech = SpeechState::Unavailable(why),
+            SpeechMsg::Heard(heard) => {
+                self.published.scoring = self.published.scoring.saturating_sub(1);
+                if let Heard::Scored(f) = &heard {
+                    self.input(Input::Utterance(UtteranceEvent::Scored {
+                        transcript: f.transcript.clone(),
+                        score: f.score,
+                        onset: f.onset,
+                        end: f.end,
+                    }));
+                }
+                self.published.heard = Some(heard);
+            }
+        }
+    }
+
+    /// Hands recorded events to the speech path once the clock reaches their time.
+    fn release_recorded(&mut self) {
+        let now = self.now();
+        while let Some(event) = self.recorded.front() {
+            let at = match event {
+                CaptureEvent::Level(l) => l.time,
+                CaptureEvent::Speech(s) => s.emitted_at(),
+                CaptureEvent::DeviceLost(_) => now,
+            };
+            if at > now {
+                break;
+            }
+            let event = self.recorded.pop_front().expect("front exists");
+            self.capture(event);
+        }
+    }
+
+    fn tick(&mut self) {
+        self.input(Input::Tick);
+        let Some(r) = &mut self.running else { return };
+        let records = r.tail.as_mut().map(LogTail::read_new).unwrap_or_default();
+        for record in records {
+            match record.event {
+                Event::Feedback {
+                    source,
+                    value,
+                    transcript,
+                    ..
+                } => {
+                    let feedback = &mut self.published.feedback;
+                    feedback.push(FeedbackNote {
+                        time: record.time,
+                        source,
+                        value,
+                        transcript,
+                    });
+                    if feedback.len() > 16 {
+                        feedback.remove(0);
+                    }
+                }
+                Event::Ignored { input, reason } => {
+                    self.published.notice = Some((record.time, format!("{input}: {reason}")));
+                }
+                Event::Evaluation {
+                    condition,
+                    mean_return,
+                    ..
+                } => self.published.evaluations.push((condition, mean_return)),
+                _ => {}
+            }
+        }
+    }
+
+    fn publish(&mut self) {
+        let now = self.now();
+        self.published.now = now;
+        let clock = self.config.clock.clone();
+        self.published.view = self
+            .running
+            .as_ref()
+            .map(|r| SessionView::copy(&r.session.view(&*clock), &mut self.instruments));
+        let (lock, cvar) = &*self.board;
+        *lock.lock().expect("board lock") = Arc::new(self.published.clone());
+        cvar.notify_all();
+        if let Some(ctx) = &self.config.repaint {
+            ctx.request_repaint();
+        }
+    }
+}
+
+fn speech_thread(models: &ModelsDir, jobs: &Receiver<Utterance>, results: &Sender<SpeechMsg>) {
+    let mut pipeline = match SpeechPipeline::installed(models, TranscriberConfig::default()) {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = results.send(SpeechMsg::Unavailable(format!(
+                "{e} ({})",
+                tamer_models::INSTALL_HINT
+            )));
+            // Drain jobs so the worker's count of pending utterances stays right.
+            for _ in jobs {
+                let _ = results.send(SpeechMsg::Heard(Heard::Failed(
+                    "the speech models are not installed".into(),
+                )));
+            }
+            return;
+        }
+    };
+    let _ = results.send(SpeechMsg::Ready);
+    for utterance in jobs {
+        let heard = match pipeline.feedback(&utterance) {
+            Ok(Some(f)) => Heard::Scored(f),
+            Ok(None) => Heard::NoWords {
+                onset: utterance.onset,
+            },
+            Err(e) => Heard::Failed(e.to_string()),
+        };
+        if results.send(SpeechMsg::Heard(heard)).is_err() {
+            return;
+        }
+    }
+}
