@@ -3,6 +3,7 @@ use clap::{Parser, Subcommand};
 
 mod analyze;
 mod env;
+mod gui;
 mod listen;
 mod models;
 mod score;
@@ -16,8 +17,9 @@ mod transcribe;
 #[derive(Debug, Parser)]
 #[command(name = "tamer-lab", version, about)]
 pub struct Cli {
+    /// With no command, the study window opens on study_protocols/demo.json.
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -44,11 +46,18 @@ enum Command {
     /// The user study: plan orders, run or resume a session headless, export the data.
     #[command(subcommand)]
     Study(study::StudyCommand),
+    /// Open the study window (the default with no command): start screen, participant
+    /// flow, training scene; `--bench-frames N` measures frame times.
+    Gui(gui::GuiArgs),
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
+    let Some(command) = cli.command else {
+        return gui::run(gui::GuiArgs::default());
+    };
+    match command {
+        Command::Gui(args) => gui::run(args),
         Command::Analyze(args) => analyze::run(args),
         Command::Score(args) => score::run(args),
         Command::Env(command) => env::run(command),
