@@ -263,3 +263,117 @@ fn a_used_participant_id_is_refused_and_resume_continues() {
         Event::StageStarted { stage: 1, .. }
     ));
 }
+
+#[test]
+fn resume_in_training_restores_the_learner_after_the_last_episode() {
+    // 20-step episodes at 10 Hz: 2 s each; the budget is 1 minute.
+    let p = protocol(&["deep-tamer"], "fixed", &[], &[], 1.0);
+    let dir = tempfile::tempdir().unwrap();
+    let mut clock = VirtualClock::default();
+    let mut s = into_training(p.clone(), dir.path(), "P01", &mut clock);
+    for t in [0.55, 1.25, 2.45, 4.15, 4.95] {
+        run_until(&mut s, &mut clock, t);
+        step(&mut s, Input::Key("ArrowUp".into()), &clock).unwrap();
+    }
+    run_until(&mut s, &mut clock, 5.0); // 2.5 episodes: a crash here loses half an episode
+    let before = records(&s);
+    let last_time = before.last().unwrap().time;
+    drop(s);
+    let mut later = VirtualClock::default(); // a new process: its clock starts at 0
+    let mut s = Session::resume(p, dir.path(), "P01", &later).unwrap();
+    let after: Vec<Record> = records(&s).split_off(before.len());
+    match &after[..] {
+        [
+            Record {
+                event: Event::SessionResumed { stage: 2, .. },
+                ..
+            },
+            Record {
+                event: Event::StageStarted { stage: 2, .. },
+                ..
+            },
+            Record {
+                event:
+                    Event::LearnerRestored {
+                        stage: 2,
+                        episodes: 2,
+                        replayed_steps: 40,
+                        replayed_feedback: 3,
+                        mismatched_actions: 0,
+                    },
+                ..
+            },
+            Record {
+                event:
+                    Event::EnvStep {
+                        episode: 2,
+                        step: 1,
+                        ..
+                    },
+                time,
+                ..
+            },
+            ..,
+        ] => assert_eq!(*time, last_time),
+        other => panic!("{other:#?}"),
+    }
+    // The session clock goes on from the last logged time, and the budget from the training
+    // time at the end of episode 1: its last step (due at 3.9 s) was taken on the 10 ms tick
+    // at 3.91 s, so 60 - 3.91 = 56.09 s were left, and 55.09 s one second later.
+    run_until(&mut s, &mut later, 1.0);
+    assert!((s.time(&later) - (last_time + 1.0)).abs() < 1e-9);
+    let left = s.view(&later).time_left.unwrap();
+    assert!((left - 55.09).abs() < 1e-6, "{left}");
+    // The cut-off half episode (steps after the second episode end) is superseded.
+    let all = records(&s);
+    let gone = tamer_study::superseded(&all);
+    let cut: Vec<u32> = all
+        .iter()
+        .zip(&gone)
+        .filter_map(|(r, &g)| match r.event {
+            Event::EnvStep { step, .. } if g => Some(step),
+            _ => None,
+        })
+        .collect();
+    let last_end = before
+        .iter()
+        .rposition(|r| matches!(r.event, Event::EpisodeEnded { .. }))
+        .unwrap();
+    let cut_off = before[last_end..]
+        .iter()
+        .filter(|r| matches!(r.event, Event::EnvStep { .. }))
+        .count() as u32;
+    assert!(cut_off >= 10, "{cut_off}"); // steps at 4.0 .. 5.0
+    assert_eq!(cut, (1..=cut_off).collect::<Vec<u32>>());
+}
+
+#[test]
+fn a_wordless_utterance_ends_the_speaking_halt() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut clock = VirtualClock::default();
+    let mut s = into_training(
+        protocol(&["nlp-pauses"], "fixed", &[], &[], 1.0),
+        dir.path(),
+        "P01",
+        &mut clock,
+    );
+    run_until(&mut s, &mut clock, 1.05);
+    let started = UtteranceEvent::SpeechStarted { onset: 1.0 };
+    step(&mut s, Input::Utterance(started), &clock).unwrap();
+    run_until(&mut s, &mut clock, 2.0);
+    let discarded = UtteranceEvent::Discarded {
+        onset: 1.0,
+        end: 1.4,
+        reason: "no words".into(),
+    };
+    step(&mut s, Input::Utterance(discarded), &clock).unwrap();
+    run_until(&mut s, &mut clock, 2.55);
+    let times = step_times(&s);
+    // 0.0 .. 1.0 (11 steps), halted from 1.05 to 2.0, then 2.0 .. 2.5 (6 steps).
+    assert_eq!(times.len(), 17, "{times:?}");
+    assert!(times.iter().all(|&t| !(t > 1.05 && t < 2.0 - 1e-9)));
+    assert!(matches!(
+        s.view(&clock).status,
+        tamer_study::Status::Running
+    ));
+}
