@@ -48,11 +48,11 @@ fn demo_session_draws_the_hill_and_the_car_under_xvfb() {
     let img = image::open(&shot).expect("screenshot written").to_rgba8();
     assert_eq!((img.width(), img.height()), (1280, 720), "window size");
 
-    // The scene's rectangle: the bounding box of the sky colour.
     let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
     let (mut hill, mut car_x, mut car_y, mut car_n) = (0u64, 0f64, 0f64, 0u64);
     for (x, y, p) in img.enumerate_pixels() {
-        if close(p, c::SKY, 3) {
+        // The scene's rectangle is where sky or ground is.
+        if close(p, c::SKY, 3) || close(p, c::HILL, 3) {
             x0 = x0.min(x);
             y0 = y0.min(y);
             x1 = x1.max(x);
