@@ -288,7 +288,7 @@ impl GuiApp {
 
     fn session_setup(&mut self, ui: &mut Ui, last: &Published) {
         ui.group(|ui| {
-            ui.strong("Protocol");
+            let protocol_label = ui.strong("Protocol");
             let names: Vec<String> = self
                 .protocols
                 .iter()
@@ -308,7 +308,9 @@ impl GuiApp {
                     for (i, name) in names.iter().enumerate() {
                         ui.selectable_value(&mut self.selected, i, name);
                     }
-                });
+                })
+                .response
+                .labelled_by(protocol_label.id);
             if before != self.selected {
                 self.participant = self.next_free_participant();
             }
@@ -324,8 +326,9 @@ impl GuiApp {
             ui.add_space(6.0);
             ui.strong("Participant");
             ui.horizontal(|ui| {
-                ui.label("ID:");
-                ui.add(egui::TextEdit::singleline(&mut self.participant).desired_width(120.0));
+                let id_label = ui.label("Participant ID:");
+                ui.add(egui::TextEdit::singleline(&mut self.participant).desired_width(120.0))
+                    .labelled_by(id_label.id);
                 if ui.button("Generate").clicked() {
                     self.participant = self.next_free_participant();
                 }
@@ -1028,7 +1031,7 @@ pub fn condition_name(c: Condition) -> String {
 fn item_widget(ui: &mut Ui, number: usize, item: &Item, form: &mut Form) {
     let answered = form.answers.get(&item.id).is_some();
     let mark = if answered { "" } else { "  (not answered)" };
-    ui.label(RichText::new(format!("{number}. {}{mark}", item.text)).size(16.0));
+    let question = ui.label(RichText::new(format!("{number}. {}{mark}", item.text)).size(16.0));
     if let Some(help) = &item.help {
         ui.small(help);
     }
@@ -1112,8 +1115,8 @@ fn item_widget(ui: &mut Ui, number: usize, item: &Item, form: &mut Form) {
             {
                 let text = form.text.entry(item.id.clone()).or_default();
                 ui.horizontal(|ui| {
-                    ui.label("In your own words:");
-                    ui.text_edit_singleline(text);
+                    let label = ui.label("In your own words:");
+                    ui.text_edit_singleline(text).labelled_by(label.id);
                 });
                 if text.trim().is_empty() {
                     form.answers.clear(&item.id);
@@ -1131,7 +1134,8 @@ fn item_widget(ui: &mut Ui, number: usize, item: &Item, form: &mut Form) {
         ResponseScale::Number { unit, .. } => {
             let text = form.text.entry(item.id.clone()).or_default();
             ui.horizontal(|ui| {
-                ui.add(egui::TextEdit::singleline(text).desired_width(80.0));
+                ui.add(egui::TextEdit::singleline(text).desired_width(80.0))
+                    .labelled_by(question.id);
                 if let Some(u) = unit {
                     ui.label(u);
                 }

@@ -20,7 +20,11 @@ fn start_screen_shows_protocol_order_models_and_keys() {
     );
     sync(&mut h);
     assert!(shows(&h, "tamer-lab: start a session"));
-    assert!(shows(&h, "demo.json: Five-minute demo"));
+    // The protocol picker, labelled "Protocol", shows the demo's file and title.
+    let picker = h.get_by_role(egui::accesskit::Role::ComboBox);
+    let picker = format!("{:?}", picker.accesskit_node());
+    assert!(picker.contains("demo.json: Five-minute demo"), "{picker}");
+    assert!(picker.contains("Protocol"), "{picker}");
     // The demo's fixed order, for the generated first participant.
     assert!(shows(&h, "Condition order for P01: deep-tamer -> nlp"));
     // The demo's keys, most positive first, with what they mean.

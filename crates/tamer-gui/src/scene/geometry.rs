@@ -124,11 +124,11 @@ pub mod mountain_car_colors {
     pub const FLAG: [u8; 3] = [240, 200, 30];
 }
 
-/// The MountainCar scene's world rectangle (x from `min` to `max`, y from 0 to 1.15) and the
+/// The MountainCar scene's world rectangle (x from `min` to `max`, y from -0.05 to 1.25, room for the flag) and the
 /// orthographic projection that shows it undistorted in a viewport of `aspect` = width/height.
 pub fn mountain_car_projection(min: f64, max: f64, aspect: f32) -> Mat4 {
     let (x0, x1) = (min as f32, max as f32);
-    let (y0, y1) = (-0.05f32, 1.15f32);
+    let (y0, y1) = (-0.05f32, 1.25f32);
     let (w, h) = (x1 - x0, y1 - y0);
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
     // Fit the world box inside the viewport, letterboxing the spare direction.
@@ -499,9 +499,9 @@ mod tests {
         assert!((hill_height(std::f64::consts::PI / 6.0) - 1.0).abs() < 1e-12);
         assert!((hill_height(-std::f64::consts::PI / 6.0) - 0.10).abs() < 1e-12);
         // The valley bottom (x = -pi/6 = -0.5236) is flat; at x = 0 the slope is 1.35
-        // (atan 1.35 = 0.93339 rad).
+        // (atan 1.35 = 0.933248 rad).
         assert!(hill_angle(-std::f64::consts::PI / 6.0).abs() < 1e-12);
-        assert!((hill_angle(0.0) - 0.933_387).abs() < 1e-5);
+        assert!((hill_angle(0.0) - 0.933_248).abs() < 1e-5);
     }
 
     #[test]
