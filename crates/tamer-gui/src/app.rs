@@ -959,8 +959,8 @@ fn heard_line(ui: &mut Ui, last: &Published) {
         Some(Heard::NoWords { .. }) => {
             ui.label("Heard a sound without words.");
         }
-        Some(Heard::Failed(e)) => {
-            ui.colored_label(Color32::RED, e);
+        Some(Heard::Failed { reason, .. }) => {
+            ui.colored_label(Color32::RED, reason);
         }
         None => {}
     }

@@ -138,9 +138,18 @@ pub enum Heard {
     NoWords {
         /// Speech onset.
         onset: f64,
+        /// Speech end.
+        end: f64,
     },
     /// Transcription failed.
-    Failed(String),
+    Failed {
+        /// Why.
+        reason: String,
+        /// Speech onset.
+        onset: f64,
+        /// Speech end.
+        end: f64,
+    },
 }
 
 /// Facts about the running session that do not change while it runs.
@@ -167,7 +176,7 @@ pub struct SessionInfo {
 pub struct Published {
     /// The number of the last command handled (0 before any).
     pub seq: u64,
-    /// The session clock when this was published.
+    /// Session time when this was published (the log's clock).
     pub now: f64,
     /// The running session, if any.
     pub session: Option<SessionInfo>,
@@ -574,14 +583,26 @@ impl State {
             SpeechMsg::Unavailable(why) => self.published.speech = SpeechState::Unavailable(why),
             SpeechMsg::Heard(heard) => {
                 self.published.scoring = self.published.scoring.saturating_sub(1);
-                if let Heard::Scored(f) = &heard {
-                    self.input(Input::Utterance(UtteranceEvent::Scored {
+                // A clip without a score still ends a speaking halt (the engine logs why).
+                let event = match &heard {
+                    Heard::Scored(f) => UtteranceEvent::Scored {
                         transcript: f.transcript.clone(),
                         score: f.score,
                         onset: f.onset,
                         end: f.end,
-                    }));
-                }
+                    },
+                    Heard::NoWords { onset, end } => UtteranceEvent::Discarded {
+                        onset: *onset,
+                        end: *end,
+                        reason: "no words".into(),
+                    },
+                    Heard::Failed { reason, onset, end } => UtteranceEvent::Discarded {
+                        onset: *onset,
+                        end: *end,
+                        reason: reason.clone(),
+                    },
+                };
+                self.input(Input::Utterance(event));
                 self.published.heard = Some(heard);
             }
         }
@@ -641,9 +662,13 @@ impl State {
     }
 
     fn publish(&mut self) {
-        let now = self.now();
-        self.published.now = now;
         let clock = self.config.clock.clone();
+        // Session time (the caller's clock plus the offset a resumed session carries), the
+        // clock the log's feedback times are on.
+        self.published.now = self
+            .running
+            .as_ref()
+            .map_or_else(|| clock.now(), |r| r.session.time(&*clock));
         self.published.view = self
             .running
             .as_ref()
@@ -666,10 +691,12 @@ fn speech_thread(models: &ModelsDir, jobs: &Receiver<Utterance>, results: &Sende
                 tamer_models::INSTALL_HINT
             )));
             // Drain jobs so the worker's count of pending utterances stays right.
-            for _ in jobs {
-                let _ = results.send(SpeechMsg::Heard(Heard::Failed(
-                    "the speech models are not installed".into(),
-                )));
+            for utterance in jobs {
+                let _ = results.send(SpeechMsg::Heard(Heard::Failed {
+                    reason: "the speech models are not installed".into(),
+                    onset: utterance.onset,
+                    end: utterance.end,
+                }));
             }
             return;
         }
@@ -680,8 +707,13 @@ fn speech_thread(models: &ModelsDir, jobs: &Receiver<Utterance>, results: &Sende
             Ok(Some(f)) => Heard::Scored(f),
             Ok(None) => Heard::NoWords {
                 onset: utterance.onset,
+                end: utterance.end,
             },
-            Err(e) => Heard::Failed(e.to_string()),
+            Err(e) => Heard::Failed {
+                reason: e.to_string(),
+                onset: utterance.onset,
+                end: utterance.end,
+            },
         };
         if results.send(SpeechMsg::Heard(heard)).is_err() {
             return;
