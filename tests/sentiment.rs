@@ -154,17 +154,22 @@ fn the_shipped_head_correlates_with_held_out_human_ratings() {
     assert!(r >= 0.6, "held-out Pearson r {r:.3} is below 0.6");
 }
 
-#[test]
-fn a_missing_model_says_to_run_the_install() {
-    let empty = tempfile::tempdir().unwrap();
+/// Runs `tamer-lab score` on the models in `models_dir`, which must fail; its stderr.
+fn score_fails_with(models_dir: &std::path::Path) -> String {
     let output = tamer_lab()
         .args(["score", "--models-dir"])
-        .arg(empty.path())
+        .arg(models_dir)
         .arg("good job")
         .output()
         .unwrap();
     assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+#[test]
+fn a_missing_model_says_to_run_the_install() {
+    let empty = tempfile::tempdir().unwrap();
+    let stderr = score_fails_with(empty.path());
     assert!(
         stderr.contains("encoder/config.json is missing"),
         "{stderr}"
@@ -184,14 +189,7 @@ fn a_corrupt_model_says_to_run_the_install() {
     .unwrap();
     std::fs::write(encoder.join("model.safetensors"), b"not a safetensors file").unwrap();
     std::fs::write(encoder.join("tokenizer.json"), b"{}").unwrap();
-    let output = tamer_lab()
-        .args(["score", "--models-dir"])
-        .arg(dir.path())
-        .arg("good job")
-        .output()
-        .unwrap();
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stderr = score_fails_with(dir.path());
     assert!(
         stderr.contains("model.safetensors is unreadable or corrupt"),
         "{stderr}"

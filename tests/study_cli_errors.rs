@@ -4,22 +4,6 @@ mod study_common;
 use std::path::Path;
 use study_common::*;
 
-fn run_args<'a>(protocol: &'a str, data: &'a str, script: &'a str, who: &'a str) -> Vec<&'a str> {
-    vec![
-        "study",
-        "run",
-        "--protocol",
-        protocol,
-        "--participant",
-        who,
-        "--data",
-        data,
-        "--headless",
-        "--script",
-        script,
-    ]
-}
-
 fn fails(args: &[&str]) -> String {
     let out = tamer_lab(args);
     assert!(
@@ -78,7 +62,13 @@ fn a_broken_questionnaire_file_refuses_the_session_before_anything_is_written() 
     let protocol = write(dir.path(), "p.json", &p);
     let script = write(dir.path(), "s.json", &serde_json::json!({}));
     let data = dir.path().join("data");
-    let err = fails(&run_args(&protocol, data.to_str().unwrap(), &script, "P01"));
+    let err = fails(&headless_args(
+        "run",
+        &protocol,
+        data.to_str().unwrap(),
+        &script,
+        "P01",
+    ));
     assert!(err.contains("sus.json") && err.contains("itemz"), "{err}");
     assert!(
         !data.join("short/P01").exists(),
@@ -100,7 +90,13 @@ fn a_missing_wav_and_an_unwritable_data_dir_are_named() {
         ]}}}),
     );
     let data = dir.path().join("data");
-    let err = fails(&run_args(protocol, data.to_str().unwrap(), &script, "P01"));
+    let err = fails(&headless_args(
+        "run",
+        protocol,
+        data.to_str().unwrap(),
+        &script,
+        "P01",
+    ));
     assert!(
         err.contains("s.json") && err.contains("blocks.nlp.events[1].wav"),
         "{err}"
@@ -117,7 +113,8 @@ fn a_missing_wav_and_an_unwritable_data_dir_are_named() {
     let file = dir.path().join("plain-file");
     std::fs::write(&file, "not a folder").unwrap();
     let bad_data = file.join("data");
-    let err = fails(&run_args(
+    let err = fails(&headless_args(
+        "run",
         protocol,
         bad_data.to_str().unwrap(),
         &ok_script,
@@ -136,7 +133,7 @@ fn a_script_that_stops_short_keeps_the_log_and_the_id_and_resume_finishes() {
     let data = data.to_str().unwrap();
     // No SUS answers: the session stops at the first form.
     let stops = write(dir.path(), "stops.json", &serde_json::json!({}));
-    let err = fails(&run_args(protocol, data, &stops, "P01"));
+    let err = fails(&headless_args("run", protocol, data, &stops, "P01"));
     assert!(
         err.contains("stops.json") && err.contains("answers.sus"),
         "{err}"
@@ -156,13 +153,11 @@ fn a_script_that_stops_short_keeps_the_log_and_the_id_and_resume_finishes() {
         "full.json",
         &serde_json::json!({"answers": {"sus": sus(3)}}),
     );
-    let err = fails(&run_args(protocol, data, &full, "P01"));
+    let err = fails(&headless_args("run", protocol, data, &full, "P01"));
     assert!(err.contains("P01") && err.contains("resume"), "{err}");
     assert_eq!(std::fs::read(&log).unwrap(), written);
     // Resuming with a complete script finishes the session after what was written.
-    let mut resume = run_args(protocol, data, &full, "P01");
-    resume[1] = "resume";
-    tamer_lab_ok(&resume);
+    tamer_lab_ok(&headless_args("resume", protocol, data, &full, "P01"));
     let after = std::fs::read(&log).unwrap();
     assert_eq!(&after[..written.len()], &written[..]);
     let lines = log_lines(&log);

@@ -21,23 +21,12 @@ fn a_killed_session_resumes_without_losing_or_repeating_anything() {
     std::fs::write(&script_path, script.to_string()).unwrap();
     let data = dir.path().join("data");
     let log_path = data.join("short/P02/session.jsonl");
-    let args = |command: &str| -> Vec<String> {
-        [
-            "study",
-            command,
-            "--protocol",
-            protocol.to_str().unwrap(),
-            "--participant",
-            "P02",
-            "--data",
-            data.to_str().unwrap(),
-            "--headless",
-            "--script",
-            script_path.to_str().unwrap(),
-        ]
-        .map(str::to_owned)
-        .to_vec()
-    };
+    let (protocol, data_dir, script) = (
+        protocol.to_str().unwrap(),
+        data.to_str().unwrap(),
+        script_path.to_str().unwrap(),
+    );
+    let args = |command: &'static str| headless_args(command, protocol, data_dir, script, "P02");
     let mut child = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
         .args(args("run"))
         .current_dir(ROOT)
@@ -77,12 +66,7 @@ fn a_killed_session_resumes_without_losing_or_repeating_anything() {
         .count();
     assert!((1..4).contains(&episodes_done), "{episodes_done}");
 
-    let out = tamer_lab(
-        &args("resume")
-            .iter()
-            .map(String::as_str)
-            .collect::<Vec<_>>(),
-    );
+    let out = tamer_lab(&args("resume"));
     assert!(
         out.status.success(),
         "{}",

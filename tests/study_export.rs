@@ -41,19 +41,13 @@ fn the_analysis_reads_the_export_of_headless_sessions() {
         });
         let path = dir.path().join(format!("s{k}.json"));
         std::fs::write(&path, script.to_string()).unwrap();
-        tamer_lab_ok(&[
-            "study",
+        tamer_lab_ok(&headless_args(
             "run",
-            "--protocol",
             protocol.to_str().unwrap(),
-            "--participant",
-            &format!("P{k:02}"),
-            "--data",
             data.to_str().unwrap(),
-            "--headless",
-            "--script",
             path.to_str().unwrap(),
-        ]);
+            &format!("P{k:02}"),
+        ));
     }
     let export = dir.path().join("export");
     let out = tamer_lab_ok(&[

@@ -36,20 +36,15 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
     let script_path = dir.path().join("script.json");
     std::fs::write(&script_path, script.to_string()).unwrap();
     let data = dir.path().join("data");
-    let stdout = tamer_lab_ok(&[
-        "study",
+    let mut args = headless_args(
         "run",
-        "--protocol",
         protocol.to_str().unwrap(),
-        "--participant",
-        "P03",
-        "--data",
         data.to_str().unwrap(),
-        "--headless",
-        "--script",
         script_path.to_str().unwrap(),
-        "--json",
-    ]);
+        "P03",
+    );
+    args.push("--json");
+    let stdout = tamer_lab_ok(&args);
     let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(summary["outcome"], "finished", "{summary}");
     let log = log_lines(&data.join("short/P03/session.jsonl"));

@@ -1,10 +1,11 @@
 //! `tamer-lab transcribe`: WAV files to text with the installed Whisper model.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
+use tamer_audio::Audio16k;
 use tamer_models::ModelsDir;
-use tamer_speech::{Transcriber, spoken_words};
+use tamer_speech::{Transcriber, Transcript, spoken_words};
 
 use super::speech::WhisperArgs;
 
@@ -26,15 +27,7 @@ pub fn run(args: TranscribeArgs) -> anyhow::Result<()> {
     let mut failed = 0;
     for file in &args.files {
         // One bad or runaway file is reported and the batch goes on.
-        let outcome = tamer_audio::load_wav(file)
-            .map_err(anyhow::Error::from)
-            .and_then(|audio| {
-                let transcript = transcriber
-                    .transcribe(&audio.samples)
-                    .with_context(|| format!("transcribing {}", file.display()))?;
-                Ok((audio, transcript))
-            });
-        let (audio, transcript) = match outcome {
+        let (audio, transcript) = match transcribe_file(&mut transcriber, file) {
             Ok(done) => done,
             Err(error) => {
                 eprintln!("error: {error:#}");
@@ -65,4 +58,16 @@ pub fn run(args: TranscribeArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Loads one WAV file and transcribes it; the error names the file.
+fn transcribe_file(
+    transcriber: &mut Transcriber,
+    file: &Path,
+) -> anyhow::Result<(Audio16k, Transcript)> {
+    let audio = tamer_audio::load_wav(file)?;
+    let transcript = transcriber
+        .transcribe(&audio.samples)
+        .with_context(|| format!("transcribing {}", file.display()))?;
+    Ok((audio, transcript))
 }

@@ -51,6 +51,29 @@ pub fn clip(name: &str) -> String {
     format!("{ROOT}/assets/audio/{name}")
 }
 
+/// `tamer-lab study COMMAND` (`run` or `resume`) of a headless session from `script`.
+pub fn headless_args<'a>(
+    command: &'a str,
+    protocol: &'a str,
+    data: &'a str,
+    script: &'a str,
+    participant: &'a str,
+) -> Vec<&'a str> {
+    vec![
+        "study",
+        command,
+        "--protocol",
+        protocol,
+        "--participant",
+        participant,
+        "--data",
+        data,
+        "--headless",
+        "--script",
+        script,
+    ]
+}
+
 pub fn tamer_lab(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
         .args(args)
