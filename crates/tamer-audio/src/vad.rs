@@ -12,7 +12,10 @@
 //! offset don't count) and its energy taken in dBFS. Outside speech the noise floor follows the
 //! frame energy down at once and up at most `floor_rise_db_per_s`. A frame *starts* speech when its
 //! energy is `onset_db` above the floor and above `min_level_dbfs`; speech *continues* while frames
-//! are `continue_db` above the floor (hysteresis keeps soft word endings).
+//! are `continue_db` above the floor (hysteresis keeps soft word endings). The same hysteresis runs
+//! backwards from the starting frame: the frames just before it (within the pre-roll) that were
+//! already `continue_db` above the floor belong to the speech, so a soft first sound (the nasal
+//! of "no" in noise) moves the onset back rather than late.
 //!
 //! ## Noise
 //! Steady noise that is there from the start sets the floor and never triggers. Noise that
@@ -140,6 +143,9 @@ pub struct VoiceActivityDetector {
     floor_db: Option<f32>,
     history: VecDeque<f32>,
     history_len: usize,
+    /// Energies (dBFS) of the latest frames outside speech inside the pre-roll, oldest first
+    /// (emptied at each onset, so a lead-in never reaches into the previous utterance).
+    history_db: VecDeque<f32>,
     active: Option<Active>,
 }
 
@@ -174,6 +180,7 @@ impl VoiceActivityDetector {
             floor_db: None,
             history: VecDeque::with_capacity(history_len + frame_len),
             history_len,
+            history_db: VecDeque::new(),
             active: None,
         }
     }
@@ -238,12 +245,19 @@ impl VoiceActivityDetector {
                     let mut samples: Vec<f32> = self.history.iter().copied().collect();
                     let start = t0 - samples.len() as f64 / f64::from(SAMPLE_RATE);
                     samples.extend_from_slice(frame);
+                    let lead_in = self
+                        .history_db
+                        .iter()
+                        .rev()
+                        .take_while(|&&e| e > c.min_level_dbfs && e > floor + c.continue_db)
+                        .count();
+                    self.history_db.clear();
                     let mut active = Active {
-                        onset: t0,
+                        onset: t0 - lead_in as f64 * frame_s,
                         start,
                         samples,
                         last_speech_end: t1,
-                        speech_s: frame_s,
+                        speech_s: (lead_in + 1) as f64 * frame_s,
                         confirmed: false,
                         min_db: energy,
                         recent_db: VecDeque::from([energy]),
@@ -253,6 +267,10 @@ impl VoiceActivityDetector {
                 } else {
                     let risen = floor + c.floor_rise_db_per_s * frame_s as f32;
                     self.floor_db = Some(energy.min(risen));
+                    self.history_db.push_back(energy);
+                    if self.history_db.len() > self.history_len / self.frame_len {
+                        self.history_db.pop_front();
+                    }
                 }
             }
             Some(active) => {
@@ -368,6 +386,28 @@ mod tests {
         }
         vad.finish(&mut events);
         events
+    }
+
+    /// A soft start: after 1 s at -60 dBFS, 0.1 s of tone at -52 dBFS (8 dB above the floor:
+    /// enough to continue speech, not to start it), then a loud tone from 6.1 s. The loud frame
+    /// starts speech, and the five soft frames before it are taken back into it: onset 6.0 s.
+    #[test]
+    fn soft_lead_in_moves_the_onset_back() {
+        let mut samples: Vec<f32> = (0..16_000)
+            .map(|i| if i % 2 == 0 { 0.001 } else { -0.001 })
+            .collect();
+        samples.extend(tone(0.1, 0.0035));
+        samples.extend(tone(0.5, 0.3));
+        samples.extend(vec![0.0f32; 16_000]);
+        let events = run(&samples, VadConfig::default(), 5.0);
+        let VadEvent::SpeechStarted { onset, .. } = events[0] else {
+            panic!("first event {:?}", events[0]);
+        };
+        assert!((onset - 6.0).abs() < 1e-9, "onset {onset}");
+        let VadEvent::Utterance(u) = &events[1] else {
+            panic!("second event {:?}", events[1]);
+        };
+        assert!((u.onset - 6.0).abs() < 1e-9 && u.start <= u.onset);
     }
 
     /// 1 s of quiet (-60 dBFS), 0.5 s of tone, 1 s of quiet, starting at 5.0 s: onset at exactly

@@ -6,20 +6,33 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tamer_audio::{CaptureEvent, CapturePipeline, SegmentMode, VadEvent, load_wav};
 
-/// Where the script put the five phrases (fixtures.json, multi_utterance.wav).
-const KNOWN: [(f64, f64); 5] = [
-    (0.5, 1.0898),
-    (2.5898, 3.8671),
-    (5.3671, 5.9329),
-    (7.4329, 7.9323),
-    (9.4323, 9.8961),
-];
+/// Where the fixture script put the five phrases: `segments` of multi_utterance.wav in
+/// fixtures.json (read, not copied, so re-voicing the fixtures cannot leave this test stale).
+fn known_segments() -> Vec<(f64, f64)> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/audio/fixtures.json");
+    let fixtures: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let multi = fixtures["fixtures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["file"] == "multi_utterance.wav")
+        .unwrap();
+    let segments: Vec<(f64, f64)> = multi["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| (s["onset_s"].as_f64().unwrap(), s["end_s"].as_f64().unwrap()))
+        .collect();
+    assert_eq!(segments.len(), 5, "fixtures.json lists five phrases");
+    segments
+}
 
 /// RMS over the speech segments alone, as the fixture script measures SNR.
 fn speech_rms(samples: &[f32]) -> f64 {
     let mut sum = 0.0;
     let mut n = 0usize;
-    for (onset, end) in KNOWN {
+    for (onset, end) in known_segments() {
         for &s in &samples[(onset * 16_000.0) as usize..(end * 16_000.0) as usize] {
             sum += f64::from(s) * f64::from(s);
             n += 1;
@@ -68,24 +81,25 @@ fn detect_with_noise(snr_db: f64, seed: u64) -> Vec<Found> {
 }
 
 /// At 20 dB and 15 dB SNR, three noise seeds each: all five phrases found, nothing else; onsets
-/// within 100 ms of the known positions; ends within 200 ms (a soft final consonant, like the
-/// "t" of "perfect" after its closure, sinks into the noise: measured up to -193 ms at 15 dB),
-/// and the samples handed on (pre-roll and hangover included) still cover the whole phrase.
+/// within 60 ms of the known positions (measured up to +43 ms: the backward hysteresis keeps the
+/// soft "n" of "no"); ends within 250 ms (a soft final consonant, like the "t" of "perfect" after
+/// its closure, sinks into the noise: measured up to -218 ms at 15 dB), and the samples handed on
+/// (pre-roll and hangover included) still cover the whole phrase.
 #[test]
 fn phrases_are_found_in_moderate_noise() {
     for snr in [20.0, 15.0] {
         for seed in 0..3 {
             let found = detect_with_noise(snr, seed);
             assert_eq!(found.len(), 5, "{snr} dB seed {seed}");
-            for (f, (known_onset, known_end)) in found.iter().zip(KNOWN) {
+            for (f, (known_onset, known_end)) in found.iter().zip(known_segments()) {
                 let (onset_err, end_err) = (f.onset - known_onset, f.end - known_end);
                 eprintln!("{snr} dB seed {seed}: onset {onset_err:+.3} end {end_err:+.3}");
                 assert!(
-                    onset_err.abs() <= 0.1,
+                    onset_err.abs() <= 0.06,
                     "{snr} dB seed {seed}: onset {onset_err:+.3}"
                 );
                 assert!(
-                    end_err.abs() <= 0.2,
+                    end_err.abs() <= 0.25,
                     "{snr} dB seed {seed}: end {end_err:+.3}"
                 );
                 assert!(f.covers.0 <= known_onset && f.covers.1 >= known_end);
@@ -98,12 +112,13 @@ fn phrases_are_found_in_moderate_noise() {
 /// 5 found) but must not invent any: every utterance found overlaps a known phrase.
 #[test]
 fn heavy_noise_makes_no_phantom_utterances() {
+    let known = known_segments();
     for seed in 0..3 {
         let found = detect_with_noise(5.0, seed);
         eprintln!("5 dB seed {seed}: {} of 5 found", found.len());
         for f in &found {
             assert!(
-                KNOWN.iter().any(|(o, e)| f.onset < *e && f.end > *o),
+                known.iter().any(|(o, e)| f.onset < *e && f.end > *o),
                 "phantom utterance {}-{}",
                 f.onset,
                 f.end

@@ -90,7 +90,13 @@ fn events_are_time_ordered_with_levels_every_interval() {
             _ => None,
         })
         .collect();
-    assert_eq!(levels.len(), 227);
+    // One reading per whole interval of the recording (11.714 s at 50 ms: 234).
+    let duration_s = load_wav(multi()).unwrap().samples.len() as f64 / 16_000.0;
+    assert_eq!(
+        levels.len(),
+        (duration_s / LEVEL_INTERVAL_S).floor() as usize
+    );
+    assert!(levels.len() > 200);
     for (i, t) in levels.iter().enumerate() {
         assert!((t - (i + 1) as f64 * LEVEL_INTERVAL_S).abs() < 1e-9);
     }
