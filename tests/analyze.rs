@@ -399,3 +399,48 @@ fn bad_input_names_the_column_or_term() {
     assert!(stderr(&run).contains("outcomes.csv"), "{}", stderr(&run));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A table of 6 participants x 3 conditions whose response cell is `y(p, c)`.
+fn data_with_response(y: impl Fn(usize, usize) -> String) -> String {
+    let mut s = "participant,condition,y\n".to_owned();
+    for p in 0..6 {
+        for (c, cond) in ["a", "b", "c"].iter().enumerate() {
+            s.push_str(&format!("P{p},{cond},{}\n", y(p, c)));
+        }
+    }
+    s
+}
+
+/// Responses that leave nothing to test are refused with the reason, never turned into an F:
+/// an empty column (every row would be dropped), the same answer everywhere (scripted SUS
+/// answers once gave F = 2.5e31), and values the model reproduces exactly
+/// (participant + condition effects without noise).
+#[test]
+fn degenerate_responses_are_refused_with_the_reason() {
+    let e = csv_error(
+        "empty",
+        &data_with_response(|_, _| String::new()),
+        "condition",
+    );
+    assert!(
+        e.contains("column `y` is empty (blank or NA) in all 18 rows"),
+        "{e}"
+    );
+
+    let e = csv_error(
+        "constant",
+        &data_with_response(|_, _| "50".into()),
+        "condition",
+    );
+    assert!(
+        e.contains("fits `y` exactly") && e.contains("`y` is 50 in all 18 rows used"),
+        "{e}"
+    );
+
+    let additive = data_with_response(|p, c| format!("{}", 10 * p + 3 * c));
+    let e = csv_error("additive", &additive, "condition");
+    assert!(
+        e.contains("fits `y` exactly") && e.contains("per-`participant` intercepts"),
+        "{e}"
+    );
+}

@@ -101,11 +101,31 @@ impl Design {
             .chain(fixed.iter().copied())
             .chain(std::iter::once(group))
             .collect();
+        for &c in &used {
+            if table.rows.iter().all(|row| is_missing(&row[c])) {
+                return Err(AnalysisError::EmptyColumn {
+                    source_name: table.source_name.clone(),
+                    column: table.columns[c].clone(),
+                    rows: table.rows.len(),
+                    hint: "fill it in, or leave it out of the model".to_owned(),
+                });
+            }
+        }
         let rows_used: Vec<usize> = (0..table.rows.len())
             .filter(|&r| used.iter().all(|&c| !is_missing(&table.rows[r][c])))
             .collect();
         let rows_dropped = table.rows.len() - rows_used.len();
         let n = rows_used.len();
+        if n == 0 {
+            let names: Vec<&str> = used.iter().map(|&c| table.columns[c].as_str()).collect();
+            return Err(AnalysisError::TooFewObservations(format!(
+                "{}: none of its {} rows has a value in every column the model uses ({}); each \
+                 row has a blank or NA in at least one of them",
+                table.source_name,
+                table.rows.len(),
+                names.join(", ")
+            )));
+        }
 
         let y = DVector::from_iterator(
             n,

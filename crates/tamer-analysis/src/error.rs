@@ -48,6 +48,21 @@ pub enum AnalysisError {
         /// The offending text.
         value: String,
     },
+    /// A column the model uses has no value in any row, so every row would be dropped.
+    #[error(
+        "{source_name}: column `{column}` is empty (blank or NA) in all {rows} rows, so no row \
+         can be used; {hint}"
+    )]
+    EmptyColumn {
+        /// The file (or table) read.
+        source_name: String,
+        /// The empty column.
+        column: String,
+        /// Rows in the table.
+        rows: usize,
+        /// What to do about it.
+        hint: String,
+    },
     /// A factor that has only one level after dropping incomplete rows.
     #[error(
         "factor `{column}` has a single level (`{level}`) in the {rows} rows used, so it has no \
@@ -81,6 +96,17 @@ pub enum AnalysisError {
         term: String,
         /// Why, in words.
         detail: String,
+    },
+    /// The model leaves no residual variance (identical answers, say), so nothing can be tested.
+    #[error(
+        "the model fits `{response}` exactly (residual variance 0): {why}; F tests and contrasts \
+         need variation between the observations"
+    )]
+    ExactFit {
+        /// The response.
+        response: String,
+        /// Which exact fit it is, in words.
+        why: String,
     },
     /// Not enough data for the model asked for.
     #[error("{0}")]

@@ -198,6 +198,11 @@ pub enum Ddf {
 impl LmmFit {
     /// Fits the model by REML or ML.
     pub fn fit(design: Design, method: Method) -> Result<Self> {
+        // With no residual variation there is no error to test against: F would be a ratio
+        // of round-off (identical scripted answers once gave F = 2.5e31).
+        if reproduced_exactly(&design) {
+            return Err(exact_fit_error(&design));
+        }
         let sums = GroupSums::new(&design);
         let (n, p) = (design.n(), design.p());
         let criterion = |theta: f64| {
@@ -222,13 +227,6 @@ impl LmmFit {
             Method::Ml => n as f64,
         };
         let sigma = (profile.q / dof).sqrt();
-        if sigma.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-            return Err(AnalysisError::TooFewObservations(
-                "the model fits the data exactly (residual variance 0); there is nothing left to \
-                 test against"
-                    .to_owned(),
-            ));
-        }
         let m_inv = profile.m_chol.inverse();
         let vcov = &m_inv * (sigma * sigma);
         let random_effects: Vec<f64> = profile
@@ -326,6 +324,50 @@ impl LmmFit {
     /// Log-likelihood (restricted for REML), `-deviance / 2`.
     pub fn log_likelihood(&self) -> f64 {
         -0.5 * self.deviance
+    }
+}
+
+/// Whether the fixed effects plus a free intercept per group reproduce `y` to rounding: the
+/// least-squares residual of `y` on `[X | Z]` (by SVD, which copes with the intercept lying in
+/// the span of the group columns) is below 1e-10 of `|y|`. Then the REML optimum runs off to
+/// `theta = infinity` and the residual variance left is round-off.
+fn reproduced_exactly(design: &Design) -> bool {
+    let (n, p) = (design.n(), design.p());
+    let groups = design.group_levels.len();
+    let mut xz = DMatrix::zeros(n, p + groups);
+    xz.view_mut((0, 0), (n, p)).copy_from(&design.x);
+    for (row, &g) in design.group.iter().enumerate() {
+        xz[(row, p + g)] = 1.0;
+    }
+    let svd = xz.clone().svd(true, true);
+    let largest = svd.singular_values.max();
+    let Ok(coef) = svd.solve(&design.y, 1e-12 * largest) else {
+        return false;
+    };
+    let residual = &design.y - &xz * coef;
+    residual.norm_squared() <= 1e-20 * design.y.norm_squared()
+}
+
+/// The error for a response that the model reproduces exactly, saying which case it is.
+fn exact_fit_error(design: &Design) -> AnalysisError {
+    let y = &design.y;
+    let (lo, hi) = (y.min(), y.max());
+    let why = if hi - lo <= 1e-12 * hi.abs().max(lo.abs()) {
+        format!(
+            "`{}` is {lo} in all {} rows used",
+            design.response_name(),
+            y.len()
+        )
+    } else {
+        format!(
+            "the fixed effects and the per-`{}` intercepts reproduce every value of `{}`",
+            design.group_name,
+            design.response_name()
+        )
+    };
+    AnalysisError::ExactFit {
+        response: design.response_name().to_owned(),
+        why,
     }
 }
 
