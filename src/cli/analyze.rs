@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use tamer_analysis::{
-    Adjust, DEFAULT_COVARIATES, Design, LmmFit, Method, ModelSpec, ModelSummary, ReportOptions,
-    Table, to_markdown, write_report,
+    Adjust, Covariates, Design, LmmFit, Method, ModelSpec, ModelSummary, ReportOptions, Table,
+    to_markdown, write_report,
 };
 
 /// Arguments of `tamer-lab analyze`.
@@ -24,8 +24,9 @@ pub struct AnalyzeArgs {
     #[arg(long, requires = "data_dir")]
     out: Option<PathBuf>,
     /// Covariates beside condition in the study report (comma separated; "" for none).
-    #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_COVARIATES.map(str::to_owned))]
-    covariates: Vec<String>,
+    /// Default: the paper's (nars_total, age, gender, education) that the export has values for.
+    #[arg(long, value_delimiter = ',')]
+    covariates: Option<Vec<String>>,
     /// Only these domains of the study export (comma separated; default: each one).
     #[arg(long, value_delimiter = ',')]
     domain: Vec<String>,
@@ -108,11 +109,12 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<()> {
         None => None,
     };
     let options = ReportOptions {
-        covariates: args
-            .covariates
-            .into_iter()
-            .filter(|c| !c.is_empty())
-            .collect(),
+        covariates: match args.covariates {
+            None => Covariates::PaperDefaults,
+            Some(columns) => {
+                Covariates::Chosen(columns.into_iter().filter(|c| !c.is_empty()).collect())
+            }
+        },
         reference,
         adjust: args.adjust.into(),
         method,
@@ -120,6 +122,17 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<()> {
     };
     let report = write_report(&data_dir, &out, &options)
         .with_context(|| format!("analysing the study export in {}", data_dir.display()))?;
+    if !report.covariates_left_out.is_empty() {
+        println!(
+            "covariates: {} (left out, no values in the export: {})",
+            if report.covariates.is_empty() {
+                "none".to_owned()
+            } else {
+                report.covariates.join(", ")
+            },
+            report.covariates_left_out.join(", ")
+        );
+    }
     for outcome in &report.outcomes {
         match (&outcome.model, &outcome.error) {
             (Some(model), _) => {

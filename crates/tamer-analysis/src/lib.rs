@@ -59,8 +59,8 @@ pub use inference::{
 pub use lmm::{Ddf, LmmFit, Method};
 pub use ptukey::{ptukey, ptukey_upper};
 pub use report::{
-    DEFAULT_COVARIATES, OUTCOME_COLUMNS, OUTCOMES, OutcomeReport, ReportOptions, StudyReport,
-    write_report,
+    Covariates, DEFAULT_COVARIATES, OUTCOME_COLUMNS, OUTCOMES, OutcomeReport, ReportOptions,
+    StudyReport, write_report,
 };
 pub use summary::{Block, ModelSummary, p_text, to_html, to_markdown};
 pub use table::{Table, is_missing};

@@ -182,10 +182,21 @@ struct ConditionFigure<'a> {
 impl Figure for ConditionFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult {
         let k = self.conditions.len();
+        // The axis holds every point and every interval, so no whisker is cut at the frame.
+        let intervals: Vec<(f64, f64, f64)> = self
+            .conditions
+            .iter()
+            .filter_map(|c| mean_ci(&c.points.iter().map(|p| p.1).collect::<Vec<_>>(), 0.95))
+            .collect();
         let all = || {
             self.conditions
                 .iter()
                 .flat_map(|c| c.points.iter().map(|p| p.1))
+                .chain(
+                    intervals
+                        .iter()
+                        .flat_map(|&(_, lower, upper)| [lower, upper]),
+                )
         };
         let lo = all().fold(f64::INFINITY, f64::min);
         let hi = all().fold(f64::NEG_INFINITY, f64::max);

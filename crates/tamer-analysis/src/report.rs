@@ -42,11 +42,21 @@ pub const OUTCOME_COLUMNS: [&str; 6] = [
 /// paper also lists race, which the study export does not record.)
 pub const DEFAULT_COVARIATES: [&str; 4] = ["nars_total", "age", "gender", "education"];
 
+/// Which covariates enter every model beside `condition`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Covariates {
+    /// The paper's [`DEFAULT_COVARIATES`] that the export holds values for; the others are
+    /// named in the report as left out (a study without a NARS survey still gets a report).
+    PaperDefaults,
+    /// Exactly these columns of `outcomes.csv`; a missing one is an error.
+    Chosen(Vec<String>),
+}
+
 /// What to analyse and how.
 #[derive(Clone, Debug)]
 pub struct ReportOptions {
     /// Fixed-effect covariates beside `condition` (columns of `outcomes.csv`).
-    pub covariates: Vec<String>,
+    pub covariates: Covariates,
     /// The reference condition (default: the first in sorted order, as R).
     pub reference: Option<String>,
     /// Adjustment of the pairwise p-values.
@@ -60,7 +70,7 @@ pub struct ReportOptions {
 impl Default for ReportOptions {
     fn default() -> Self {
         Self {
-            covariates: DEFAULT_COVARIATES.map(str::to_owned).to_vec(),
+            covariates: Covariates::PaperDefaults,
             reference: None,
             adjust: Adjust::Holm,
             method: Method::Reml,
@@ -87,6 +97,10 @@ pub struct OutcomeReport {
 /// What `write_report` produced.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct StudyReport {
+    /// The covariates every model used.
+    pub covariates: Vec<String>,
+    /// Paper-default covariates left out because the export has no values for them.
+    pub covariates_left_out: Vec<String>,
     /// One entry per domain and outcome.
     pub outcomes: Vec<OutcomeReport>,
     /// The feedback-quality table (empty when the export has no `feedback.csv`).
@@ -125,13 +139,28 @@ pub fn write_report(
     for column in OUTCOME_COLUMNS {
         outcomes.column_index(column, hint)?;
     }
-    for column in &options.covariates {
-        outcomes.column_index(
-            column,
-            "choose covariates that the export has with --covariates (comma separated, or \
-             empty for none)",
-        )?;
-    }
+    let (covariates, covariates_left_out) = match &options.covariates {
+        Covariates::Chosen(columns) => {
+            for column in columns {
+                outcomes.column_index(
+                    column,
+                    "choose covariates that the export has with --covariates (comma separated, \
+                     or empty for none)",
+                )?;
+            }
+            (columns.clone(), Vec::new())
+        }
+        Covariates::PaperDefaults => DEFAULT_COVARIATES
+            .iter()
+            .map(|c| (*c).to_owned())
+            .partition(|c| {
+                outcomes
+                    .columns
+                    .iter()
+                    .position(|h| h == c)
+                    .is_some_and(|i| outcomes.rows.iter().any(|row| !is_missing(&row[i])))
+            }),
+    };
     let feedback_path = data_dir.join("feedback.csv");
     let feedback = if feedback_path.is_file() {
         Some(feedback_quality(&Table::read_csv(&feedback_path)?)?)
@@ -180,6 +209,7 @@ pub fn write_report(
                 Adjust::None => "not",
             }
         )),
+        Block::Paragraph(covariates_sentence(&covariates, &covariates_left_out)),
     ];
     let mut reports = Vec::new();
     let mut files = Vec::new();
@@ -191,8 +221,8 @@ pub fn write_report(
             let report = analyse_outcome(
                 &table,
                 domain,
-                outcome,
-                label,
+                (outcome, label),
+                &covariates,
                 options,
                 out_dir,
                 &mut blocks,
@@ -249,6 +279,8 @@ pub fn write_report(
     }
 
     let report = StudyReport {
+        covariates,
+        covariates_left_out,
         outcomes: reports,
         feedback: feedback.unwrap_or_default(),
         files: {
@@ -269,12 +301,36 @@ pub fn write_report(
     Ok(report)
 }
 
-/// Fits one outcome, appends its blocks, draws its figures.
+/// The report's sentence on which covariates the models adjust for.
+fn covariates_sentence(used: &[String], left_out: &[String]) -> String {
+    let quoted = |columns: &[String]| {
+        columns
+            .iter()
+            .map(|c| format!("`{c}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut sentence = if used.is_empty() {
+        "Covariates: none (condition is the only fixed effect).".to_owned()
+    } else {
+        format!("Covariates beside condition: {}.", quoted(used))
+    };
+    if !left_out.is_empty() {
+        sentence.push_str(&format!(
+            " Left out because the export has no values for them: {} (the study did not \
+             collect them).",
+            quoted(left_out)
+        ));
+    }
+    sentence
+}
+
+/// Fits one outcome (its column and the name shown), appends its blocks, draws its figures.
 fn analyse_outcome(
     table: &Table,
     domain: &str,
-    outcome: &str,
-    label: &str,
+    (outcome, label): (&str, &str),
+    covariates: &[String],
     options: &ReportOptions,
     out_dir: &Path,
     blocks: &mut Vec<Block>,
@@ -282,7 +338,7 @@ fn analyse_outcome(
     let spec = ModelSpec {
         response: outcome.to_owned(),
         fixed: std::iter::once("condition".to_owned())
-            .chain(options.covariates.iter().cloned())
+            .chain(covariates.iter().cloned())
             .collect(),
         group: "participant".to_owned(),
         factors: vec!["condition".to_owned()],

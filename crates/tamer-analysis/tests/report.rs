@@ -1,6 +1,8 @@
 //! `write_report` on an export without `feedback.csv`, with two domains and a
 //! covariate that makes one domain's models unfittable: the report must say so for
-//! that domain and still fit the other, whose F test equals a direct fit's.
+//! that domain and still fit the other, whose F test equals a direct fit's. The paper's
+//! default covariates are used where the export has them (here `nars_total` only) and the
+//! others are named as left out.
 use std::path::PathBuf;
 
 use tamer_analysis::{Design, LmmFit, Method, ModelSpec, ReportOptions, Table, write_report};
@@ -28,12 +30,10 @@ fn report_fits_each_domain_and_shows_errors_in_place() {
     csv.push_str("R01,reach,baseline,50,40,-200,35,lab\nR01,reach,nlp,45,42,-210,35,lab\n");
     std::fs::write(dir.join("outcomes.csv"), csv).unwrap();
 
-    let options = ReportOptions {
-        covariates: vec!["nars_total".into()],
-        ..ReportOptions::default()
-    };
     let out = dir.join("report");
-    let report = write_report(&dir, &out, &options).unwrap();
+    let report = write_report(&dir, &out, &ReportOptions::default()).unwrap();
+    assert_eq!(report.covariates, ["nars_total"]);
+    assert_eq!(report.covariates_left_out, ["age", "gender", "education"]);
     assert_eq!(report.outcomes.len(), 6);
     assert!(report.feedback.is_empty());
 
@@ -68,6 +68,11 @@ fn report_fits_each_domain_and_shows_errors_in_place() {
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("**Not fitted:**"), "{md}");
     assert!(md.contains("no `feedback.csv`"));
+    assert!(
+        md.contains("Covariates beside condition: `nars_total`.")
+            && md.contains("no values for them: `age`, `gender`, `education`"),
+        "{md}"
+    );
     for file in &report.files {
         assert!(out.join(file).is_file(), "{file} missing");
     }
