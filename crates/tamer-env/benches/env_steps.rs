@@ -3,18 +3,16 @@
 //!
 //! One environment is latency-bound: each step's `cos(3 * position)` needs the previous
 //! step's position, so a single trajectory cannot go faster than the chain of libm `cos`
-//! plus a few adds (about 25 ns on this 2 GHz EPYC). Independent trajectories (a sweep over
-//! seeds, the oracle's value-iteration grid) overlap in the CPU; `independent_x8` measures
-//! that case: eight cars stepped side by side, each bit-identical to its own single run.
+//! plus a few adds (about 30 ns on this 2 GHz EPYC). Independent trajectories (a sweep over
+//! seeds or policies) overlap in the CPU: `batch/N` steps a `MountainCarBatch` of N cars,
+//! each bit-identical to its own single run, and counts every car's step.
 //!
 //! `cargo bench -p tamer-env --bench env_steps`
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
-use tamer_env::{Environment, MountainCar, MountainCarState};
+use tamer_env::{Environment, MountainCar, MountainCarBatch, MountainCarConfig, MountainCarState};
 
 const STEPS: u64 = 10_000;
-/// Independent cars per step of `independent_x8`.
-const LANES: usize = 8;
 
 fn mountain_car(c: &mut Criterion) {
     let mut group = c.benchmark_group("mountain_car");
@@ -48,24 +46,44 @@ fn mountain_car(c: &mut Criterion) {
             }
         })
     });
-    let mut lanes = [MountainCarState {
-        position: -0.5,
-        velocity: 0.0,
-    }; LANES];
-    for (i, lane) in lanes.iter_mut().enumerate() {
-        lane.position = -0.6 + 0.02 * i as f64;
-    }
-    group.bench_function("independent_x8", |b| {
-        b.iter(|| {
-            for i in 0..STEPS / LANES as u64 {
-                for (lane, state) in lanes.iter_mut().enumerate() {
-                    (*state, _) = state.next(black_box((i as usize + lane) % 3));
+    group.finish();
+
+    let mut group = c.benchmark_group("mountain_car_batch");
+    for lanes in [8usize, 64, 1024] {
+        group.throughput(Throughput::Elements(STEPS));
+        let config = MountainCarConfig {
+            max_episode_steps: u32::MAX,
+            ..MountainCarConfig::default()
+        };
+        let mut batch = MountainCarBatch::new(config, lanes).unwrap();
+        let patterns: Vec<Vec<usize>> = (0..3)
+            .map(|shift| (0..lanes).map(|lane| (lane + shift) % 3).collect())
+            .collect();
+        group.bench_function(format!("{lanes}_lanes"), |b| {
+            b.iter(|| {
+                for i in 0..STEPS as usize / lanes {
+                    batch.step(black_box(&patterns[i % 3]));
                 }
-                black_box(&lanes);
+                // Cycling the actions never reaches the flag, so every lane ran every step.
+                assert!(batch.status().iter().all(|s| !s.done()));
+            })
+        });
+    }
+    group.finish();
+    // The floor under every figure above: libm's cos alone on MountainCar's range of 3 * x,
+    // 10,240 independent calls per iteration (about 13 ns each here).
+    let xs: Vec<f64> = (0..1024).map(|i| -3.6 + 5.4 * i as f64 / 1024.0).collect();
+    c.bench_function("libm_cos_x10240", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for _ in 0..10 {
+                for &x in black_box(&xs) {
+                    acc += x.cos();
+                }
             }
+            acc
         })
     });
-    group.finish();
 }
 
 criterion_group!(benches, mountain_car);

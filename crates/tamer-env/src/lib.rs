@@ -5,11 +5,13 @@
 //! [`EnvSpec`] (action labels for people, observation bounds for the learner), and a
 //! plain-data [`Snapshot`] for the renderer, which never reaches into a simulation.
 //!
-//! - [`MountainCar`]: Gymnasium 1.x `MountainCar-v0`, step for step, seeds included.
+//! - [`MountainCar`]: Gymnasium 1.x `MountainCar-v0`, step for step, seeds included;
+//!   [`MountainCarBatch`] steps many of them side by side for sweeps.
 //! - [`ReachArm`]: a Fetch-Reach analogue, an articulated arm simulated with rapier3d.
 
 mod error;
 mod mountain_car;
+mod mountain_car_batch;
 mod numpy_random;
 mod observation;
 mod reach;
@@ -18,6 +20,7 @@ mod spec;
 
 pub use error::EnvError;
 pub use mountain_car::{MountainCar, MountainCarConfig, MountainCarState};
+pub use mountain_car_batch::{LaneStatus, MountainCarBatch};
 pub use numpy_random::NumpyRandom;
 pub use observation::{MAX_OBSERVATION_DIM, Observation};
 pub use reach::{

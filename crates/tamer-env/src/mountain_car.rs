@@ -92,10 +92,16 @@ impl MountainCarState {
     /// teacher's value iteration) share the exact dynamics.
     #[inline]
     pub fn next(self, action: usize) -> (MountainCarState, bool) {
+        self.next_given_cos(action, (3.0 * self.position).cos())
+    }
+
+    /// [`MountainCarState::next`] with `cos(3 * position)` already computed, so that a batch
+    /// can compute all its lanes' cosines in one tight loop first (the cos is most of a step).
+    #[inline]
+    pub(crate) fn next_given_cos(self, action: usize, cos_3x: f64) -> (MountainCarState, bool) {
         // Gymnasium: `velocity += (action - 1) * force + cos(3 * position) * (-gravity)`;
         // the sum on the right is formed first, and the order matters to the last bit.
-        let mut velocity = self.velocity
-            + ((action as f64 - 1.0) * FORCE + (3.0 * self.position).cos() * (-GRAVITY));
+        let mut velocity = self.velocity + ((action as f64 - 1.0) * FORCE + cos_3x * (-GRAVITY));
         velocity = velocity.clamp(-MAX_SPEED, MAX_SPEED);
         let mut position = self.position + velocity;
         position = position.clamp(MIN_POSITION, MAX_POSITION);
@@ -105,6 +111,11 @@ impl MountainCarState {
         let terminated = position >= GOAL_POSITION && velocity >= GOAL_VELOCITY;
         (MountainCarState { position, velocity }, terminated)
     }
+}
+
+/// The start position Gymnasium's `reset(seed=seed)` draws under `config`'s start range.
+pub(crate) fn start_position(config: &MountainCarConfig, seed: u64) -> f64 {
+    NumpyRandom::new(seed).uniform(config.start_low, config.start_high)
 }
 
 /// Gymnasium's `MountainCar-v0`; see the module documentation.
@@ -206,7 +217,7 @@ impl MountainCar {
 
     /// The start position Gymnasium's `reset(seed=seed)` draws.
     pub fn start_position_for_seed(&self, seed: u64) -> f64 {
-        NumpyRandom::new(seed).uniform(self.config.start_low, self.config.start_high)
+        start_position(&self.config, seed)
     }
 
     /// [`Environment::step`] without the dynamic dispatch or the bounds check's

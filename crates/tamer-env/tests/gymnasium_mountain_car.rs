@@ -2,7 +2,7 @@
 //! written by fixtures/gymnasium_mountain_car.py with Gymnasium 1.2.2): the seeded start
 //! state and every step of random, goal-reaching and wall-hitting action sequences.
 use serde::Deserialize;
-use tamer_env::{Environment, MountainCar};
+use tamer_env::{Environment, MountainCar, MountainCarBatch, MountainCarConfig};
 
 #[derive(Deserialize)]
 struct Reference {
@@ -91,4 +91,44 @@ fn every_step_matches_gymnasium() {
         worst, 0.0,
         "the f64 arithmetic follows Gymnasium operation for operation"
     );
+}
+
+/// All 13 cases at once in a [`MountainCarBatch`], one lane each, started by seed: every lane
+/// follows its Gymnasium trajectory to the last bit and ends when Gymnasium's does.
+#[test]
+fn batch_lanes_match_gymnasium() {
+    let reference = reference();
+    let cases = &reference.cases;
+    let mut batch = MountainCarBatch::new(MountainCarConfig::default(), cases.len()).unwrap();
+    for (lane, case) in cases.iter().enumerate() {
+        batch.reset_lane(lane, case.seed);
+    }
+    let longest = cases.iter().map(|c| c.steps.len()).max().unwrap();
+    let mut compared = 0;
+    for i in 0..longest {
+        let actions: Vec<usize> = cases
+            .iter()
+            .map(|c| c.steps.get(i).map_or(1, |s| s.action))
+            .collect();
+        batch.step(&actions);
+        for (lane, case) in cases.iter().enumerate() {
+            let Some(expected) = case.steps.get(i) else {
+                assert!(
+                    batch.status()[lane].done(),
+                    "{} ran past its end",
+                    case.label
+                );
+                continue;
+            };
+            let state = batch.states()[lane];
+            let where_ = format!("{} seed {} step {}", case.label, case.seed, i + 1);
+            assert_eq!(state.position, expected.position, "{where_}");
+            assert_eq!(state.velocity, expected.velocity, "{where_}");
+            let status = batch.status()[lane];
+            assert_eq!(status.terminated, expected.terminated, "{where_}");
+            assert_eq!(status.truncated, expected.truncated, "{where_}");
+            compared += 1;
+        }
+    }
+    assert!(compared > 2300, "compared only {compared} steps");
 }
