@@ -4,6 +4,8 @@ use clap::Parser;
 mod cli;
 
 fn main() -> std::process::ExitCode {
+    // SAFETY: nothing has started a thread yet.
+    unsafe { tamer_learner::prepare_process_for_small_networks() };
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -13,7 +13,9 @@ pub mod equations;
 mod error;
 mod learner;
 pub mod network;
+mod process;
 
 pub use config::{Condition, LearnerConfig};
 pub use error::LearnerError;
 pub use learner::{FeedbackEvent, Learner, UpdateReport};
+pub use process::prepare_process_for_small_networks;

@@ -57,8 +57,12 @@ fn forward_layers<'a>(
 ) -> Result<Tensor, LearnerError> {
     let last = layers.len() - 1;
     let mut h = x.clone();
+    // The bias enters as `ones[rows, 1] x b[1, out]` rather than by broadcasting: the gradient
+    // of a broadcast add is a sum over rows, which candle's CPU backend does element by element
+    // with a division each (half of a 3,520-row update's time); this way it is one matrix product.
+    let ones = Tensor::ones((x.dim(0)?, 1), x.dtype(), x.device())?;
     for (i, (w, b)) in layers.enumerate() {
-        h = h.matmul(&w.t()?)?.broadcast_add(b)?;
+        h = (h.matmul(&w.t()?)? + ones.matmul(&b.unsqueeze(0)?)?)?;
         if i < last {
             h = h.relu()?;
         }
