@@ -729,70 +729,74 @@ impl GuiApp {
         egui::Panel::right("hud").exact_size(330.0).show(ui, |ui| {
             hud(ui, last, view, block, &keys, push_to_talk, flash)
         });
-        egui::CentralPanel::default().show(ui, |ui| {
-            let rect = ui.available_rect_before_wrap();
-            let response = ui.allocate_rect(rect, egui::Sense::drag());
-            if response.dragged() {
-                let d = response.drag_delta();
-                self.camera.drag(glam::Vec2::new(d.x, d.y));
-            }
-            if response.hovered() {
-                let scroll = ui.input(|i| i.smooth_scroll_delta.y);
-                if scroll != 0.0 {
-                    self.camera.zoom(scroll);
+        // No panel fill: the scene covers the whole central area, and under a software
+        // rasteriser every pixel filled twice costs.
+        egui::CentralPanel::default()
+            .frame(egui::Frame::NONE)
+            .show(ui, |ui| {
+                let rect = ui.available_rect_before_wrap();
+                let response = ui.allocate_rect(rect, egui::Sense::drag());
+                if response.dragged() {
+                    let d = response.drag_delta();
+                    self.camera.drag(glam::Vec2::new(d.x, d.y));
                 }
-            }
-            if let Some(snapshot) = &view.snapshot {
-                let ppp = ui.ctx().pixels_per_point();
-                let size_px = [
-                    (rect.width() * ppp).round().max(1.0) as u32,
-                    (rect.height() * ppp).round().max(1.0) as u32,
-                ];
-                let frame = scene_for(
-                    snapshot,
-                    &self.camera,
-                    rect.width() / rect.height().max(1.0),
-                );
-                ui.painter().add(egui_wgpu::Callback::new_paint_callback(
-                    rect,
-                    SceneCallback {
-                        frame,
-                        target: self.target,
-                        size_px,
-                    },
-                ));
-            }
-            if let Some(f) = flash {
-                let color = feedback_color(f.value);
-                ui.painter().rect_stroke(
-                    rect.shrink(4.0),
-                    0.0,
-                    egui::Stroke::new(8.0, color),
-                    egui::StrokeKind::Inside,
-                );
-            }
-            let banner = match view.status {
-                Status::PausedWhileSpeaking { .. } => Some("Listening - paused"),
-                Status::PausedAfterKey { .. } => Some("Paused for your feedback"),
-                Status::PausedByExperimenter => Some("Paused by the experimenter"),
-                _ => None,
-            };
-            if let Some(text) = banner {
-                ui.put(
-                    egui::Rect::from_center_size(
-                        rect.center_top() + egui::vec2(0.0, 40.0),
-                        egui::vec2(420.0, 48.0),
-                    ),
-                    egui::Label::new(
-                        RichText::new(text)
-                            .size(28.0)
-                            .strong()
-                            .color(Color32::from_rgb(20, 40, 120))
-                            .background_color(Color32::from_white_alpha(220)),
-                    ),
-                );
-            }
-        });
+                if response.hovered() {
+                    let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+                    if scroll != 0.0 {
+                        self.camera.zoom(scroll);
+                    }
+                }
+                if let Some(snapshot) = &view.snapshot {
+                    let ppp = ui.ctx().pixels_per_point();
+                    let size_px = [
+                        (rect.width() * ppp).round().max(1.0) as u32,
+                        (rect.height() * ppp).round().max(1.0) as u32,
+                    ];
+                    let frame = scene_for(
+                        snapshot,
+                        &self.camera,
+                        rect.width() / rect.height().max(1.0),
+                    );
+                    ui.painter().add(egui_wgpu::Callback::new_paint_callback(
+                        rect,
+                        SceneCallback {
+                            frame,
+                            target: self.target,
+                            size_px,
+                        },
+                    ));
+                }
+                if let Some(f) = flash {
+                    let color = feedback_color(f.value);
+                    ui.painter().rect_stroke(
+                        rect.shrink(4.0),
+                        0.0,
+                        egui::Stroke::new(8.0, color),
+                        egui::StrokeKind::Inside,
+                    );
+                }
+                let banner = match view.status {
+                    Status::PausedWhileSpeaking { .. } => Some("Listening - paused"),
+                    Status::PausedAfterKey { .. } => Some("Paused for your feedback"),
+                    Status::PausedByExperimenter => Some("Paused by the experimenter"),
+                    _ => None,
+                };
+                if let Some(text) = banner {
+                    ui.put(
+                        egui::Rect::from_center_size(
+                            rect.center_top() + egui::vec2(0.0, 40.0),
+                            egui::vec2(420.0, 48.0),
+                        ),
+                        egui::Label::new(
+                            RichText::new(text)
+                                .size(28.0)
+                                .strong()
+                                .color(Color32::from_rgb(20, 40, 120))
+                                .background_color(Color32::from_white_alpha(220)),
+                        ),
+                    );
+                }
+            });
     }
 }
 
