@@ -918,6 +918,15 @@ fn text_screen(
     out
 }
 
+/// `text` with its first letter in upper case, to start a sentence with an error message.
+fn capitalised(text: &str) -> String {
+    let mut chars = text.chars();
+    chars
+        .next()
+        .map(|first| first.to_uppercase().chain(chars).collect())
+        .unwrap_or_default()
+}
+
 fn mic_line(ui: &mut Ui, last: &Published) {
     match &last.mic {
         MicState::Off => {
@@ -929,7 +938,8 @@ fn mic_line(ui: &mut Ui, last: &Published) {
         MicState::Failed(e) => {
             ui.colored_label(
                 Color32::from_rgb(200, 120, 0),
-                format!("No microphone: {e}. Keys still work."),
+                // The audio error already begins "no microphone: ...".
+                format!("{}. Keys still work.", capitalised(e)),
             );
         }
         MicState::Lost(e) => {
