@@ -182,11 +182,12 @@ struct ConditionFigure<'a> {
 impl Figure for ConditionFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult {
         let k = self.conditions.len();
-        // The axis holds every point and every interval, so no whisker is cut at the frame.
-        let intervals: Vec<(f64, f64, f64)> = self
+        // Each condition's mean and interval, once: they are drawn, and the axis holds every
+        // point and every interval, so no whisker is cut at the frame.
+        let intervals: Vec<Option<(f64, f64, f64)>> = self
             .conditions
             .iter()
-            .filter_map(|c| mean_ci(&c.points.iter().map(|p| p.1).collect::<Vec<_>>(), 0.95))
+            .map(|c| mean_ci(&c.points.iter().map(|p| p.1).collect::<Vec<_>>(), 0.95))
             .collect();
         let all = || {
             self.conditions
@@ -195,6 +196,7 @@ impl Figure for ConditionFigure<'_> {
                 .chain(
                     intervals
                         .iter()
+                        .flatten()
                         .flat_map(|&(_, lower, upper)| [lower, upper]),
                 )
         };
@@ -237,7 +239,7 @@ impl Figure for ConditionFigure<'_> {
             .draw()
             .map_err(text_error)?;
         let grey = RGBColor(150, 150, 150);
-        for (ci, cond) in self.conditions.iter().enumerate() {
+        for (ci, (cond, interval)) in self.conditions.iter().zip(&intervals).enumerate() {
             let x = ci as f64;
             chart
                 .draw_series(
@@ -246,8 +248,7 @@ impl Figure for ConditionFigure<'_> {
                         .map(|&(p, v)| Circle::new((x + jitter(p), v), 3, grey.filled())),
                 )
                 .map_err(text_error)?;
-            let values: Vec<f64> = cond.points.iter().map(|p| p.1).collect();
-            if let Some((mean, lower, upper)) = mean_ci(&values, 0.95) {
+            if let Some((mean, lower, upper)) = *interval {
                 let line =
                     |points: Vec<(f64, f64)>| PathElement::new(points, BLACK.stroke_width(2));
                 chart

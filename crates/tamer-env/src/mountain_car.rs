@@ -79,6 +79,42 @@ impl Default for MountainCarConfig {
     }
 }
 
+impl MountainCarConfig {
+    /// Checks the step limit and the start range; the error names the field.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let invalid = |field, reason: String| EnvError::InvalidConfig {
+            env: ENV_ID,
+            field,
+            reason,
+        };
+        if self.max_episode_steps == 0 {
+            return Err(invalid("max_episode_steps", "must be at least 1".into()));
+        }
+        let range = MIN_POSITION..=MAX_POSITION;
+        for (field, value) in [
+            ("start_low", self.start_low),
+            ("start_high", self.start_high),
+        ] {
+            if !range.contains(&value) {
+                return Err(invalid(
+                    field,
+                    format!("is {value}, must lie in [{MIN_POSITION}, {MAX_POSITION}]"),
+                ));
+            }
+        }
+        if self.start_low > self.start_high {
+            return Err(invalid(
+                "start_low",
+                format!(
+                    "is {} but must not exceed start_high {}",
+                    self.start_low, self.start_high
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The full simulation state.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct MountainCarState {
@@ -136,35 +172,7 @@ impl Default for MountainCar {
 impl MountainCar {
     /// An environment with the given episode parameters.
     pub fn new(config: MountainCarConfig) -> Result<Self, EnvError> {
-        let invalid = |field, reason: String| EnvError::InvalidConfig {
-            env: ENV_ID,
-            field,
-            reason,
-        };
-        if config.max_episode_steps == 0 {
-            return Err(invalid("max_episode_steps", "must be at least 1".into()));
-        }
-        let range = MIN_POSITION..=MAX_POSITION;
-        for (field, value) in [
-            ("start_low", config.start_low),
-            ("start_high", config.start_high),
-        ] {
-            if !range.contains(&value) {
-                return Err(invalid(
-                    field,
-                    format!("is {value}, must lie in [{MIN_POSITION}, {MAX_POSITION}]"),
-                ));
-            }
-        }
-        if config.start_low > config.start_high {
-            return Err(invalid(
-                "start_low",
-                format!(
-                    "is {} but must not exceed start_high {}",
-                    config.start_low, config.start_high
-                ),
-            ));
-        }
+        config.validate()?;
         let spec = EnvSpec {
             id: ENV_ID,
             actions: vec![

@@ -3,16 +3,17 @@
 //! One car is latency-bound: each step's `cos(3 * position)` needs the previous step's
 //! position, so a single trajectory runs at the speed of a chain of libm `cos` calls. Cars
 //! that do not depend on each other overlap in the CPU's pipelines when their cosines are
-//! taken in one loop, which is what [`MountainCarBatch`] does before the rest of the step. Every lane is the exact [`MountainCar`]
-//! (the same [`MountainCarState::next`], bit for bit); only the bookkeeping is shared. The
-//! reward is MountainCar's -1 for every step a lane runs.
+//! taken in one loop, which is what [`MountainCarBatch`] does before the rest of the step.
+//! Every lane is the exact [`MountainCar`](crate::MountainCar) (the same
+//! [`MountainCarState::next`], bit for bit); only the bookkeeping is shared. The reward is
+//! MountainCar's -1 for every step a lane runs.
 //!
 //! Lanes do not reset themselves: a lane whose episode ended stays done (its steps are
 //! skipped and report the end again) until [`MountainCarBatch::reset_lane`], so a sweep
 //! decides what each lane runs next.
 
 use crate::mountain_car::start_position;
-use crate::{EnvError, MountainCar, MountainCarConfig, MountainCarState};
+use crate::{EnvError, MountainCarConfig, MountainCarState};
 
 /// How one lane's step ended.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -44,8 +45,7 @@ pub struct MountainCarBatch {
 impl MountainCarBatch {
     /// `lanes` cars under `config`, each reset with seed = its lane index.
     pub fn new(config: MountainCarConfig, lanes: usize) -> Result<Self, EnvError> {
-        // The single environment validates the configuration.
-        MountainCar::new(config.clone())?;
+        config.validate()?;
         let mut batch = Self {
             config,
             states: vec![
@@ -133,7 +133,7 @@ impl MountainCarBatch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Environment;
+    use crate::{Environment, MountainCar};
 
     /// Each lane against its own single environment, bit for bit, over episodes that end by
     /// the flag and by the step limit, with the lanes on different action patterns.
