@@ -75,8 +75,10 @@ impl AudioContext {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TranscriberConfig {
     /// Threads for whisper.cpp. The default is one: ggml's worker threads spin while they
-    /// wait for each other, and on 2 cores shared with the learner, the GUI or another
-    /// process two threads were slower than one, at worst stalling for a minute.
+    /// wait for each other, so on 2 cores shared with anything else (the GUI's software
+    /// renderer, the learner, a parallel test) two threads were slower than one, at worst
+    /// stalling for a minute. On an otherwise idle machine two are faster: for 1-3 s
+    /// utterances p50 402 ms against 721 ms at one (`tamer-lab speech bench --threads 2`).
     pub threads: usize,
     /// Encoder context policy.
     pub audio_ctx: AudioContext,
