@@ -15,7 +15,7 @@ use crate::equations::{
     artificial_label, epsilon, sample_artificial_state, step_credit, time_credit,
 };
 use crate::network::{FrozenNetwork, HNetwork, Normaliser};
-use candle_core::{D, Tensor};
+use candle_core::Tensor;
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -364,9 +364,12 @@ impl Learner {
     /// One Adam step on Eq. 3 + 4 summed over the windows' credited pairs, divided by the
     /// number of windows. Artificial states are drawn afresh on every update.
     fn train(&mut self, windows: &[&FeedbackWindow]) -> Result<f64, LearnerError> {
-        let loss = self.loss(windows)?;
-        let value = f64::from(loss.to_scalar::<f32>()?);
-        let grads = loss.backward()?;
+        let rows = self.rows(windows)?;
+        let inputs = self.network.batch(&rows.inputs)?;
+        let actions = self.network.num_actions();
+        let (value, grads) = self
+            .network
+            .forward_backward(&inputs, |outputs| rows.loss_and_gradient(outputs, actions))?;
         self.optimizer.step(&grads)?;
         self.training_steps += 1;
         let t = &self.config.target;
@@ -382,8 +385,9 @@ impl Learner {
         Ok(value)
     }
 
-    /// The loss tensor of Eq. 3 + 4 over the windows (mean per window).
-    fn loss(&mut self, windows: &[&FeedbackWindow]) -> Result<Tensor, LearnerError> {
+    /// The rows of one update: every credited pair and its artificial states (drawn afresh),
+    /// each with its action, label (h, or Eq. 4's mix for an artificial state) and c_t.
+    fn rows(&mut self, windows: &[&FeedbackWindow]) -> Result<TrainingRows, LearnerError> {
         let dim = self.low.len();
         let k = self.config.noise.artificial_states;
         let pairs: Vec<(&CreditedPair, f64)> = windows
@@ -457,14 +461,49 @@ impl Learner {
                 }
             }
         }
-        let inputs = self.network.batch(&x)?;
-        let device = inputs.device().clone();
-        let idx = Tensor::from_slice(&actions, (rows, 1), &device)?;
-        let predicted = self.network.forward(&inputs)?.gather(&idx, 1)?.squeeze(1)?;
-        let labels = Tensor::from_slice(&labels, rows, &device)?;
-        let weights = Tensor::from_slice(&weights, rows, &device)?;
-        let squared = (predicted - labels)?.sqr()?;
-        Ok(((squared * weights)?.sum(D::Minus1)? / windows.len() as f64)?)
+        Ok(TrainingRows {
+            inputs: x,
+            actions,
+            labels,
+            weights,
+            windows: windows.len(),
+        })
+    }
+}
+
+/// One update's rows, normalised: what Eq. 3 + 4 sums over.
+struct TrainingRows {
+    /// `[rows, observation dim]`, row-major.
+    inputs: Vec<f32>,
+    actions: Vec<u32>,
+    labels: Vec<f32>,
+    /// c_t of the pair each row belongs to.
+    weights: Vec<f32>,
+    /// Feedback windows the rows came from (the loss is the mean per window).
+    windows: usize,
+}
+
+impl TrainingRows {
+    /// Eq. 3 + 4 over the rows, sum of c_t (H(s, a) - label)^2 divided by the windows,
+    /// from the network's outputs `[rows, num_actions]`, and its gradient with respect to
+    /// those outputs (non-zero only at each row's action).
+    fn loss_and_gradient(&self, outputs: &[f32], num_actions: usize) -> (f64, Vec<f32>) {
+        let scale = 1.0 / self.windows as f64;
+        let mut loss = 0.0;
+        let mut gradient = vec![0.0f32; outputs.len()];
+        for (r, ((&a, &label), &weight)) in self
+            .actions
+            .iter()
+            .zip(&self.labels)
+            .zip(&self.weights)
+            .enumerate()
+        {
+            let at = r * num_actions + a as usize;
+            let error = f64::from(outputs[at]) - f64::from(label);
+            loss += f64::from(weight) * error * error;
+            gradient[at] = (2.0 * f64::from(weight) * error * scale) as f32;
+        }
+        (loss * scale, gradient)
     }
 }
 
@@ -472,6 +511,19 @@ impl Learner {
 mod tests {
     use super::*;
     use crate::equations::tuple_loss;
+
+    impl Learner {
+        /// Eq. 3 + 4's loss over the windows for the current network (artificial states
+        /// drawn as an update would).
+        fn loss(&mut self, windows: &[&FeedbackWindow]) -> Result<f32, LearnerError> {
+            let rows = self.rows(windows)?;
+            let outputs = self.network.forward(&self.network.batch(&rows.inputs)?)?;
+            let outputs: Vec<f32> = outputs.flatten_all()?.to_vec1()?;
+            Ok(rows
+                .loss_and_gradient(&outputs, self.network.num_actions())
+                .0 as f32)
+        }
+    }
 
     /// A 1-input, 2-action linear network: H(x, 0) = 2x + 0.5, H(x, 1) = -x.
     fn tiny(config: LearnerConfig) -> Learner {
@@ -507,15 +559,11 @@ mod tests {
         // H = 1.0 and 0.5; 0.5 * (1 - 1)^2 + 0.5 * (0.5 - 1)^2 = 0.125.
         let mut learner = tiny(LearnerConfig::deep_tamer());
         let w = window(1.0, &[(0.25, 0, 0.5), (-0.5, 1, 0.5)]);
-        let loss = learner.loss(&[&w]).unwrap().to_scalar::<f32>().unwrap();
+        let loss = learner.loss(&[&w]).unwrap();
         assert!((loss - 0.125).abs() < 1e-6, "{loss}");
         // Two windows: the mean per window, (0.125 + 0.5 * (1.0 - (-2))^2) / 2 = 2.3125.
         let w2 = window(-2.0, &[(0.25, 0, 0.5)]);
-        let loss = learner
-            .loss(&[&w, &w2])
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let loss = learner.loss(&[&w, &w2]).unwrap();
         assert!((loss - 2.3125).abs() < 1e-5, "{loss}");
     }
 
@@ -530,14 +578,14 @@ mod tests {
         config.noise.artificial_states = 2;
         let mut learner = tiny(config.clone());
         let w = window(-1.0, &[(0.25, 0, 1.0)]);
-        let loss = learner.loss(&[&w]).unwrap().to_scalar::<f32>().unwrap();
+        let loss = learner.loss(&[&w]).unwrap();
         let expected = tuple_loss(1.0, 1.0, -1.0, &[(1.0, -0.8), (1.0, -0.8)]);
         assert!((expected - 10.48).abs() < 1e-12);
         assert!((f64::from(loss) - expected).abs() < 1e-5, "{loss}");
         // Without the target network the label is h itself: 4 + 2 * 4 = 12.
         config.target.enabled = false;
         let mut learner = tiny(config);
-        let loss = learner.loss(&[&w]).unwrap().to_scalar::<f32>().unwrap();
+        let loss = learner.loss(&[&w]).unwrap();
         assert!((loss - 12.0).abs() < 1e-5, "{loss}");
     }
 

@@ -2,7 +2,8 @@
 //! action (Deep TAMER's H-hat), and the frozen copy the target network keeps.
 
 use crate::LearnerError;
-use candle_core::{Device, Tensor, Var};
+use candle_core::backprop::GradStore;
+use candle_core::{Device, Storage, Tensor, Var};
 use rand::Rng;
 
 /// One layer's weight `[out, in]` and bias `[out]`.
@@ -153,6 +154,78 @@ impl HNetwork {
         )?)
     }
 
+    /// One forward and one backward pass: `output_gradient` gets the outputs
+    /// `[rows, num_actions]` row-major and returns the loss with dLoss/dOutput in the same
+    /// layout; the result is that loss and the gradient of every parameter, for Adam.
+    ///
+    /// The backward pass is written out (dW = G^T A, db = 1^T G, G_prev = (G W) * relu')
+    /// rather than taken from candle's autograd: autograd gives every intermediate node of a
+    /// 3,520-row update a zeroed gradient buffer and an add, and its relu derivative three
+    /// more element-wise passes, which together took most of an update's time.
+    pub fn forward_backward(
+        &self,
+        x: &Tensor,
+        output_gradient: impl FnOnce(&[f32]) -> (f64, Vec<f32>),
+    ) -> Result<(f64, GradStore), LearnerError> {
+        let device = x.device();
+        let last = self.layers.len() - 1;
+        // The input of each layer, kept for its weight gradient and relu derivative.
+        let mut inputs = Vec::with_capacity(self.layers.len());
+        let mut h = x.clone();
+        for (i, (w, b)) in self.layers.iter().enumerate() {
+            let z = h.matmul(&w.as_tensor().t()?)?;
+            let (rows, width) = z.dims2()?;
+            // Bias and relu in one pass over the product.
+            let bias: Vec<f32> = b.as_tensor().to_vec1()?;
+            let relu = i < last;
+            let activated = with_f32_slice(&z, |z| {
+                let mut out = Vec::with_capacity(z.len());
+                for row in z.chunks_exact(width) {
+                    out.extend(row.iter().zip(&bias).map(|(z, b)| {
+                        let v = z + b;
+                        if relu { v.max(0.0) } else { v }
+                    }));
+                }
+                out
+            })?;
+            inputs.push(h);
+            h = Tensor::from_vec(activated, (rows, width), device)?;
+        }
+        let (loss, mut gradient) = with_f32_slice(&h, output_gradient)?;
+        let mut grads = GradStore::default();
+        let mut width = self.num_actions;
+        for (i, ((w, b), input)) in self.layers.iter().zip(&inputs).enumerate().rev() {
+            let mut bias_gradient = vec![0.0f32; width];
+            for row in gradient.chunks_exact(width) {
+                for (sum, g) in bias_gradient.iter_mut().zip(row) {
+                    *sum += g;
+                }
+            }
+            let rows = gradient.len() / width;
+            let g = Tensor::from_vec(gradient, (rows, width), device)?;
+            grads.insert(w.as_tensor(), g.t()?.matmul(input)?);
+            grads.insert(
+                b.as_tensor(),
+                Tensor::from_vec(bias_gradient, width, device)?,
+            );
+            if i == 0 {
+                break;
+            }
+            // relu'(z) is 1 exactly where the layer's input (relu(z)) is positive.
+            let back = g.matmul(w.as_tensor())?;
+            width = back.dim(1)?;
+            gradient = with_f32_slice(&back, |d| {
+                with_f32_slice(input, |a| {
+                    d.iter()
+                        .zip(a)
+                        .map(|(&d, &a)| if a > 0.0 { d } else { 0.0 })
+                        .collect::<Vec<f32>>()
+                })
+            })??;
+        }
+        Ok((loss, grads))
+    }
+
     /// The number of actions (outputs).
     pub fn num_actions(&self) -> usize {
         self.num_actions
@@ -187,5 +260,93 @@ impl FrozenNetwork {
             }
         }
         Ok(())
+    }
+}
+
+/// Runs `f` on a CPU f32 tensor's values in row-major order, without copying them when the
+/// tensor is contiguous.
+fn with_f32_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R, LearnerError> {
+    let t = t.contiguous()?;
+    let (storage, layout) = t.storage_and_layout();
+    let Storage::Cpu(cpu) = &*storage else {
+        unreachable!("the learner's tensors live on the CPU")
+    };
+    let start = layout.start_offset();
+    let values = &cpu.as_slice::<f32>()?[start..start + layout.shape().elem_count()];
+    Ok(f(values))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn hand_written_gradients_match_candles_autograd() {
+        // A 3 -> 8 -> 8 -> 4 network on 20 random rows; loss = sum_r c_r (y[r, a_r] - l_r)^2.
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let network = HNetwork::new(3, &[8, 8], 4, &mut rng).unwrap();
+        let rows = 20;
+        let x: Vec<f32> = (0..rows * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let actions: Vec<u32> = (0..rows).map(|_| rng.random_range(0..4)).collect();
+        let labels: Vec<f32> = (0..rows).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let weights: Vec<f32> = (0..rows).map(|_| rng.random_range(0.0..1.0)).collect();
+        let x = network.batch(&x).unwrap();
+
+        let (loss, grads) = network
+            .forward_backward(&x, |y| {
+                let mut loss = 0.0;
+                let mut g = vec![0.0f32; y.len()];
+                for r in 0..rows {
+                    let at = r * 4 + actions[r] as usize;
+                    let e = y[at] - labels[r];
+                    loss += f64::from(weights[r] * e * e);
+                    g[at] = 2.0 * weights[r] * e;
+                }
+                (loss, g)
+            })
+            .unwrap();
+
+        let device = Device::Cpu;
+        let idx = Tensor::from_slice(&actions, (rows, 1), &device).unwrap();
+        let picked = network.forward(&x).unwrap().gather(&idx, 1).unwrap();
+        let labels = Tensor::from_slice(&labels, (rows, 1), &device).unwrap();
+        let weights = Tensor::from_slice(&weights, (rows, 1), &device).unwrap();
+        let reference = ((picked - labels).unwrap().sqr().unwrap() * weights)
+            .unwrap()
+            .sum_all()
+            .unwrap();
+        let reference_loss = f64::from(reference.to_scalar::<f32>().unwrap());
+        assert!(
+            (loss - reference_loss).abs() < 1e-4 * reference_loss.abs(),
+            "{loss} vs {reference_loss}"
+        );
+        let autograd = reference.backward().unwrap();
+        for (i, var) in network.vars().iter().enumerate() {
+            let ours: Vec<f32> = grads
+                .get(var)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap();
+            let theirs: Vec<f32> = autograd
+                .get(var)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap();
+            assert_eq!(ours.len(), theirs.len(), "parameter {i}");
+            let scale = theirs.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            assert!(scale > 1e-3, "parameter {i} has no gradient to compare");
+            for (a, b) in ours.iter().zip(&theirs) {
+                assert!(
+                    (a - b).abs() <= 1e-5 * scale.max(1.0),
+                    "parameter {i}: {a} vs {b}"
+                );
+            }
+        }
     }
 }
