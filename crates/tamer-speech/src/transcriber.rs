@@ -74,11 +74,11 @@ impl AudioContext {
 /// Transcriber settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TranscriberConfig {
-    /// Threads for whisper.cpp. The default is one: ggml's worker threads spin while they
-    /// wait for each other, so on 2 cores shared with anything else (the GUI's software
-    /// renderer, the learner, a parallel test) two threads were slower than one, at worst
-    /// stalling for a minute. On an otherwise idle machine two are faster: for 1-3 s
-    /// utterances p50 402 ms against 721 ms at one (`tamer-lab speech bench --threads 2`).
+    /// Threads for whisper.cpp (and the OpenBLAS products it calls). The default, one, is
+    /// also the fastest on this 2-core machine: for 1-3 s utterances p50 505 ms against
+    /// 704 ms at two, and 536 ms with the other core kept busy. ggml's worker threads spin
+    /// while they wait for each other, so more threads than free cores stalled for up to a
+    /// minute (`tamer-lab speech bench --threads N`).
     pub threads: usize,
     /// Encoder context policy.
     pub audio_ctx: AudioContext,
