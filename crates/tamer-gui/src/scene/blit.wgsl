@@ -1,7 +1,6 @@
 // Copies the offscreen scene into egui's render pass (one triangle over the viewport).
 
 @group(0) @binding(0) var blit_texture: texture_2d<f32>;
-@group(0) @binding(1) var blit_sampler: sampler;
 
 struct BlitOut {
     @builtin(position) clip: vec4<f32>,
@@ -20,5 +19,9 @@ fn vs_blit(@builtin(vertex_index) i: u32) -> BlitOut {
 
 @fragment
 fn fs_blit(in: BlitOut) -> @location(0) vec4<f32> {
-    return textureSample(blit_texture, blit_sampler, in.uv);
+    // The image has the viewport's size: each pixel loads its own texel, with no filtering
+    // (a software rasteriser pays for every filtered sample).
+    let size = vec2<i32>(textureDimensions(blit_texture));
+    let texel = min(vec2<i32>(in.uv * vec2<f32>(size)), size - vec2<i32>(1));
+    return textureLoad(blit_texture, texel, 0);
 }

@@ -59,8 +59,10 @@ pub struct SceneCallback {
 /// Offscreen images of one size.
 struct Offscreen {
     size: [u32; 2],
-    color: wgpu::TextureView,
-    /// The multisampled colour image, resolved into `color`.
+    /// The colour image through its sRGB view, which the scene is drawn into; the blit's
+    /// bind group holds the plain view.
+    scene_color: wgpu::TextureView,
+    /// The multisampled colour image, resolved into `scene_color`.
     msaa: Option<wgpu::TextureView>,
     depth: wgpu::TextureView,
     blit_group: wgpu::BindGroup,
@@ -71,7 +73,6 @@ struct SceneRenderer {
     mesh_pipeline: wgpu::RenderPipeline,
     blit_pipeline: wgpu::RenderPipeline,
     blit_layout: wgpu::BindGroupLayout,
-    sampler: wgpu::Sampler,
     uniforms: wgpu::Buffer,
     uniform_group: wgpu::BindGroup,
     vertices: Option<wgpu::Buffer>,
@@ -79,6 +80,8 @@ struct SceneRenderer {
     offscreen: Option<Offscreen>,
     /// The colour format of the offscreen image (the target's, so the blit is a plain copy).
     format: wgpu::TextureFormat,
+    /// The format the scene is drawn in: the sRGB view of `format`.
+    scene_format: wgpu::TextureFormat,
     samples: u32,
 }
 
@@ -99,6 +102,10 @@ impl SceneRenderer {
         } else {
             1
         };
+        // The scene is drawn through an sRGB view of the offscreen image, so the hardware (or
+        // the rasteriser's fast path) encodes colours instead of a `pow` per pixel in the
+        // shader; the blit then copies the encoded bytes through the plain view.
+        let scene_format = format.add_srgb_suffix();
         let mesh_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("tamer-gui scene"),
             source: wgpu::ShaderSource::Wgsl(include_str!("scene.wgsl").into()),
@@ -176,7 +183,7 @@ impl SceneRenderer {
                 entry_point: Some("fs_mesh"),
                 compilation_options: Default::default(),
                 targets: &[Some(wgpu::ColorTargetState {
-                    format,
+                    format: scene_format,
                     blend: Some(wgpu::BlendState::ALPHA_BLENDING),
                     write_mask: wgpu::ColorWrites::ALL,
                 })],
@@ -186,24 +193,16 @@ impl SceneRenderer {
         });
         let blit_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("tamer-gui scene blit"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
                 },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
+                count: None,
+            }],
         });
         let blit_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("tamer-gui scene blit"),
@@ -245,23 +244,17 @@ impl SceneRenderer {
             multiview_mask: None,
             cache: None,
         });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("tamer-gui scene blit"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
         Self {
             mesh_pipeline,
             blit_pipeline,
             blit_layout,
-            sampler,
             uniforms,
             uniform_group,
             vertices: None,
             indices: None,
             offscreen: None,
             format,
+            scene_format,
             samples,
         }
     }
@@ -274,56 +267,60 @@ impl SceneRenderer {
                 depth_or_array_layers: 1,
             };
             let texture = |label, format, samples, usage| {
-                device
-                    .create_texture(&wgpu::TextureDescriptor {
-                        label: Some(label),
-                        size: extent,
-                        mip_level_count: 1,
-                        sample_count: samples,
-                        dimension: wgpu::TextureDimension::D2,
-                        format,
-                        usage,
-                        view_formats: &[],
-                    })
-                    .create_view(&Default::default())
+                device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size: extent,
+                    mip_level_count: 1,
+                    sample_count: samples,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage,
+                    view_formats: &[self.scene_format],
+                })
             };
-            let color = texture(
+            let color_texture = texture(
                 "tamer-gui scene colour",
                 self.format,
                 1,
                 wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
             );
+            let color = color_texture.create_view(&Default::default());
+            let scene_color = color_texture.create_view(&wgpu::TextureViewDescriptor {
+                format: Some(self.scene_format),
+                ..Default::default()
+            });
             let msaa = (self.samples > 1).then(|| {
                 texture(
                     "tamer-gui scene msaa",
-                    self.format,
+                    self.scene_format,
                     self.samples,
                     wgpu::TextureUsages::RENDER_ATTACHMENT,
                 )
+                .create_view(&Default::default())
             });
-            let depth = texture(
-                "tamer-gui scene depth",
-                DEPTH_FORMAT,
-                self.samples,
-                wgpu::TextureUsages::RENDER_ATTACHMENT,
-            );
+            let depth = device
+                .create_texture(&wgpu::TextureDescriptor {
+                    label: Some("tamer-gui scene depth"),
+                    size: extent,
+                    mip_level_count: 1,
+                    sample_count: self.samples,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: DEPTH_FORMAT,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                    view_formats: &[],
+                })
+                .create_view(&Default::default());
             let blit_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("tamer-gui scene blit"),
                 layout: &self.blit_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: wgpu::BindingResource::TextureView(&color),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::Sampler(&self.sampler),
-                    },
-                ],
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&color),
+                }],
             });
             self.offscreen = Some(Offscreen {
                 size,
-                color,
+                scene_color,
                 msaa,
                 depth,
                 blit_group,
@@ -374,14 +371,13 @@ impl CallbackTrait for SceneCallback {
             .0
             .entry(self.target)
             .or_insert_with(|| SceneRenderer::new(device, self.target));
-        let encode_srgb = !r.format.is_srgb();
         let uniforms = Uniforms {
             view_proj: self.frame.view_proj.to_cols_array_2d(),
             light: [
                 self.frame.light_dir.x,
                 self.frame.light_dir.y,
                 self.frame.light_dir.z,
-                if encode_srgb { 1.0 } else { 0.0 },
+                0.0,
             ],
         };
         queue.write_buffer(&r.uniforms, 0, bytemuck::bytes_of(&uniforms));
@@ -401,26 +397,17 @@ impl CallbackTrait for SceneCallback {
         );
         r.offscreen(device, self.size_px);
         let o = r.offscreen.as_ref().expect("made above");
-        // The clear colour is written as is, so encode it like the shader does.
+        // Linear, like the shader's output: the sRGB view encodes both.
         let bg = self.frame.background;
-        let enc = |c: f32| {
-            if !encode_srgb {
-                c
-            } else if c <= 0.003_130_8 {
-                c * 12.92
-            } else {
-                1.055 * c.powf(1.0 / 2.4) - 0.055
-            }
-        };
         let clear = wgpu::Color {
-            r: f64::from(enc(bg[0])),
-            g: f64::from(enc(bg[1])),
-            b: f64::from(enc(bg[2])),
+            r: f64::from(bg[0]),
+            g: f64::from(bg[1]),
+            b: f64::from(bg[2]),
             a: f64::from(bg[3]),
         };
         let (view, resolve) = match &o.msaa {
-            Some(msaa) => (msaa, Some(&o.color)),
-            None => (&o.color, None),
+            Some(msaa) => (msaa, Some(&o.scene_color)),
+            None => (&o.scene_color, None),
         };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("tamer-gui scene"),

@@ -3,8 +3,8 @@
 
 struct Uniforms {
     view_proj: mat4x4<f32>,
-    // xyz: unit direction towards the light; w: 1 to encode the output as sRGB by hand
-    // (for a non-sRGB target, which egui prefers), 0 when the target encodes itself.
+    // xyz: unit direction towards the light; w: unused. The output is linear: the target
+    // is an sRGB view that encodes it.
     light: vec4<f32>,
 };
 
@@ -26,15 +26,6 @@ fn vs_mesh(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>,
     return out;
 }
 
-fn encode(c: vec3<f32>) -> vec3<f32> {
-    if (u.light.w < 0.5) {
-        return c;
-    }
-    let lo = c * 12.92;
-    let hi = 1.055 * pow(c, vec3<f32>(1.0 / 2.4)) - 0.055;
-    return select(hi, lo, c <= vec3<f32>(0.0031308));
-}
-
 @fragment
 fn fs_mesh(in: VsOut) -> @location(0) vec4<f32> {
     var rgb = in.color.rgb;
@@ -46,5 +37,5 @@ fn fs_mesh(in: VsOut) -> @location(0) vec4<f32> {
         let ambient = 0.35 + 0.15 * n.z;
         rgb = rgb * (ambient + 0.75 * diffuse);
     }
-    return vec4<f32>(encode(rgb), in.color.a);
+    return vec4<f32>(rgb, in.color.a);
 }
