@@ -58,12 +58,8 @@ fn forward_layers<'a>(
 ) -> Result<Tensor, LearnerError> {
     let last = layers.len() - 1;
     let mut h = x.clone();
-    // The bias enters as `ones[rows, 1] x b[1, out]` rather than by broadcasting: the gradient
-    // of a broadcast add is a sum over rows, which candle's CPU backend does element by element
-    // with a division each (half of a 3,520-row update's time); this way it is one matrix product.
-    let ones = Tensor::ones((x.dim(0)?, 1), x.dtype(), x.device())?;
     for (i, (w, b)) in layers.enumerate() {
-        h = (h.matmul(&w.t()?)? + ones.matmul(&b.unsqueeze(0)?)?)?;
+        h = h.matmul(&w.t()?)?.broadcast_add(b)?;
         if i < last {
             h = h.relu()?;
         }
@@ -323,21 +319,17 @@ mod tests {
             "{loss} vs {reference_loss}"
         );
         let autograd = reference.backward().unwrap();
+        let values = |store: &GradStore, var: &Var| -> Vec<f32> {
+            store
+                .get(var)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap()
+        };
         for (i, var) in network.vars().iter().enumerate() {
-            let ours: Vec<f32> = grads
-                .get(var)
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1()
-                .unwrap();
-            let theirs: Vec<f32> = autograd
-                .get(var)
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1()
-                .unwrap();
+            let (ours, theirs) = (values(&grads, var), values(&autograd, var));
             assert_eq!(ours.len(), theirs.len(), "parameter {i}");
             let scale = theirs.iter().fold(0.0f32, |m, v| m.max(v.abs()));
             assert!(scale > 1e-3, "parameter {i} has no gradient to compare");
