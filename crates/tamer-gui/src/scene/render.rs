@@ -266,7 +266,7 @@ impl SceneRenderer {
                 height: size[1],
                 depth_or_array_layers: 1,
             };
-            let texture = |label, format, samples, usage| {
+            let texture = |label, format, samples, usage, view_formats: &[wgpu::TextureFormat]| {
                 device.create_texture(&wgpu::TextureDescriptor {
                     label: Some(label),
                     size: extent,
@@ -275,7 +275,7 @@ impl SceneRenderer {
                     dimension: wgpu::TextureDimension::D2,
                     format,
                     usage,
-                    view_formats: &[self.scene_format],
+                    view_formats,
                 })
             };
             let color_texture = texture(
@@ -283,6 +283,7 @@ impl SceneRenderer {
                 self.format,
                 1,
                 wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                &[self.scene_format],
             );
             let color = color_texture.create_view(&Default::default());
             let scene_color = color_texture.create_view(&wgpu::TextureViewDescriptor {
@@ -295,21 +296,18 @@ impl SceneRenderer {
                     self.scene_format,
                     self.samples,
                     wgpu::TextureUsages::RENDER_ATTACHMENT,
+                    &[],
                 )
                 .create_view(&Default::default())
             });
-            let depth = device
-                .create_texture(&wgpu::TextureDescriptor {
-                    label: Some("tamer-gui scene depth"),
-                    size: extent,
-                    mip_level_count: 1,
-                    sample_count: self.samples,
-                    dimension: wgpu::TextureDimension::D2,
-                    format: DEPTH_FORMAT,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-                    view_formats: &[],
-                })
-                .create_view(&Default::default());
+            let depth = texture(
+                "tamer-gui scene depth",
+                DEPTH_FORMAT,
+                self.samples,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+                &[],
+            )
+            .create_view(&Default::default());
             let blit_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("tamer-gui scene blit"),
                 layout: &self.blit_layout,
