@@ -198,6 +198,10 @@ impl Runner {
             .with_resizable(true);
         let window = Arc::new(event_loop.create_window(attributes)?);
         let ctx = egui::Context::default();
+        // Panels are left unfilled and each frame is cleared to their colour instead (see
+        // `clear_color`): under a software rasteriser every pixel egui fills costs, and the
+        // training screen's HUD panel fill alone took 16 ms of a 40 ms frame at 1280x720.
+        ctx.all_styles_mut(|style| style.visuals.panel_fill = egui::Color32::TRANSPARENT);
         let bench = o.bench_frames.is_some();
         let config = egui_wgpu::WgpuConfiguration {
             surface: egui_wgpu::SurfaceConfig {
@@ -305,10 +309,14 @@ impl Runner {
             }
         }
         let size = g.window.inner_size();
+        let srgb_target = g
+            .painter
+            .render_state()
+            .is_some_and(|rs| rs.target_format.is_srgb());
         g.painter.paint_and_update_textures(
             ViewportId::ROOT,
             full.pixels_per_point,
-            [0.0, 0.0, 0.0, 1.0],
+            clear_color(ctx.theme(), srgb_target),
             &primitives,
             &mut full.textures_delta,
             captures,
@@ -427,6 +435,20 @@ fn save_png(image: &egui::ColorImage, path: &Path) -> anyhow::Result<()> {
     buffer
         .save(path)
         .with_context(|| format!("writing the screenshot {}", path.display()))
+}
+
+/// The colour every frame starts from: the theme's panel colour, since panels are drawn
+/// without a fill of their own. An sRGB target takes the clear colour in linear light.
+fn clear_color(theme: egui::Theme, srgb_target: bool) -> [f32; 4] {
+    let panel = match theme {
+        egui::Theme::Dark => egui::Visuals::dark().panel_fill,
+        egui::Theme::Light => egui::Visuals::light().panel_fill,
+    };
+    if srgb_target {
+        egui::Rgba::from(panel).to_array()
+    } else {
+        panel.to_normalized_gamma_f32()
+    }
 }
 
 /// Writes a copy of the protocol at `protocol` for benchmarks and screenshots: no
