@@ -184,7 +184,8 @@ impl SceneRenderer {
                 compilation_options: Default::default(),
                 targets: &[Some(wgpu::ColorTargetState {
                     format: scene_format,
-                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                    // Every scene colour is opaque, and blending reads each pixel back.
+                    blend: None,
                     write_mask: wgpu::ColorWrites::ALL,
                 })],
             }),

@@ -12,30 +12,31 @@ struct Uniforms {
 
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) normal: vec3<f32>,
-    @location(1) color: vec4<f32>,
+    @location(0) color: vec4<f32>,
 };
 
+// Lit per vertex: the meshes are flat-faced boxes, cylinders and spheres whose normals
+// vary little across a triangle, and a software rasteriser (lavapipe) pays for every
+// instruction of the fragment shader at every pixel.
 @vertex
 fn vs_mesh(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>,
            @location(2) color: vec4<f32>) -> VsOut {
     var out: VsOut;
     out.clip = u.view_proj * vec4<f32>(position, 1.0);
-    out.normal = normal;
-    out.color = color;
-    return out;
-}
-
-@fragment
-fn fs_mesh(in: VsOut) -> @location(0) vec4<f32> {
-    var rgb = in.color.rgb;
-    let len = length(in.normal);
+    var rgb = color.rgb;
+    let len = length(normal);
     if (len > 0.5) {
-        let n = in.normal / len;
+        let n = normal / len;
         // Half-Lambert diffuse plus a sky ambient, so faces turned away still read.
         let diffuse = max(dot(n, u.light.xyz), 0.0);
         let ambient = 0.35 + 0.15 * n.z;
         rgb = rgb * (ambient + 0.75 * diffuse);
     }
-    return vec4<f32>(rgb, in.color.a);
+    out.color = vec4<f32>(rgb, color.a);
+    return out;
+}
+
+@fragment
+fn fs_mesh(in: VsOut) -> @location(0) vec4<f32> {
+    return in.color;
 }
