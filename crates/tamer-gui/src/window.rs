@@ -235,8 +235,10 @@ impl Runner {
         let adapter = format!("{} ({:?})", info.name, info.backend);
         let mut target = SceneTarget::egui_default(render_state.target_format);
         if info.device_type == wgpu::DeviceType::Cpu {
-            // A software rasteriser (lavapipe) pays for every sample: no MSAA there.
+            // A software rasteriser (lavapipe) pays for every sample and every pixel: no
+            // MSAA there, and the scene at half resolution.
             target.scene_samples = 1;
+            target.scene_divisor = 2;
         }
         let egui_state = egui_winit::State::new(
             ctx.clone(),

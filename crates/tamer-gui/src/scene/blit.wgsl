@@ -19,8 +19,8 @@ fn vs_blit(@builtin(vertex_index) i: u32) -> BlitOut {
 
 @fragment
 fn fs_blit(in: BlitOut) -> @location(0) vec4<f32> {
-    // The image has the viewport's size: each pixel loads its own texel, with no filtering
-    // (a software rasteriser pays for every filtered sample).
+    // The image has the viewport's size, or a fraction of it: each pixel loads the texel it
+    // falls in, with no filtering (a software rasteriser pays for every filtered sample).
     let size = vec2<i32>(textureDimensions(blit_texture));
     let texel = min(vec2<i32>(in.uv * vec2<f32>(size)), size - vec2<i32>(1));
     return textureLoad(blit_texture, texel, 0);
