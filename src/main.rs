@@ -4,8 +4,11 @@ use clap::Parser;
 mod cli;
 
 fn main() -> std::process::ExitCode {
-    // SAFETY: nothing has started a thread yet.
-    unsafe { tamer_learner::prepare_process_for_small_networks() };
+    // SAFETY: nothing has touched the environment or started a thread of ours yet.
+    unsafe {
+        tamer_speech::blas_threads::restart_with_quiet_openblas();
+        tamer_learner::prepare_process_for_small_networks();
+    }
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
