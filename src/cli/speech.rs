@@ -22,8 +22,9 @@ pub struct WhisperArgs {
     /// Models directory (default: $TAMER_LAB_MODELS_DIR, else the user cache dir).
     #[arg(long)]
     pub models_dir: Option<PathBuf>,
-    /// whisper.cpp threads (1 is faster on 2 cores when anything else is busy).
-    #[arg(long, default_value_t = TranscriberConfig::default().threads)]
+    /// whisper.cpp threads (default: 2 with 4 cores or more, else 1). On 2 cores, 2 threads
+    /// are the fastest while nothing else runs and stall when another program is busy.
+    #[arg(long, default_value_t = TranscriberConfig::for_spare_cores().threads)]
     pub threads: usize,
     /// Encoder context in frames of 20 ms: a number (at least 512 recommended) or `full`.
     #[arg(long, default_value = "512", value_parser = parse_audio_ctx)]

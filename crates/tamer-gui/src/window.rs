@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tamer_models::ModelsDir;
+use tamer_speech::TranscriberConfig;
 use tamer_study::SystemClock;
 use winit::application::ApplicationHandler;
 use winit::event::{StartCause, WindowEvent};
@@ -234,7 +235,15 @@ impl Runner {
         let info = render_state.adapter.get_info();
         let adapter = format!("{} ({:?})", info.name, info.backend);
         let mut target = SceneTarget::egui_default(render_state.target_format);
-        if info.device_type == wgpu::DeviceType::Cpu {
+        let software = info.device_type == wgpu::DeviceType::Cpu;
+        // A software rasteriser keeps the cores busy while it draws, and whisper.cpp's second
+        // thread then only waits for them.
+        let transcriber_threads = if software {
+            1
+        } else {
+            TranscriberConfig::for_spare_cores().threads
+        };
+        if software {
             // A software rasteriser (lavapipe) pays for every sample and every pixel: no
             // MSAA there, and the scene at half resolution.
             target.scene_samples = 1;
@@ -254,6 +263,7 @@ impl Runner {
             models: o.models.clone(),
             microphone: o.microphone,
             speech: o.speech,
+            transcriber_threads,
             repaint: Some(ctx.clone()),
         });
         let mut app = GuiApp::new(

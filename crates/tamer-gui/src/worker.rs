@@ -62,6 +62,8 @@ pub struct WorkerConfig {
     pub microphone: bool,
     /// Load the speech pipeline (Whisper and the sentiment model) on the speech thread.
     pub speech: bool,
+    /// whisper.cpp threads (see [`TranscriberConfig::threads`]).
+    pub transcriber_threads: usize,
     /// Told to repaint whenever a new state is published.
     pub repaint: Option<egui::Context>,
 }
@@ -383,9 +385,10 @@ impl State {
             let (job_tx, job_rx) = unbounded::<Utterance>();
             let (res_tx, res_rx) = unbounded();
             let models = config.models.clone();
+            let threads = config.transcriber_threads;
             std::thread::Builder::new()
                 .name("tamer-gui speech".into())
-                .spawn(move || speech_thread(&models, &job_rx, &res_tx))
+                .spawn(move || speech_thread(&models, threads, &job_rx, &res_tx))
                 .expect("spawning the speech thread");
             (Some(job_tx), res_rx)
         } else {
@@ -682,8 +685,17 @@ impl State {
     }
 }
 
-fn speech_thread(models: &ModelsDir, jobs: &Receiver<Utterance>, results: &Sender<SpeechMsg>) {
-    let mut pipeline = match SpeechPipeline::installed(models, TranscriberConfig::default()) {
+fn speech_thread(
+    models: &ModelsDir,
+    threads: usize,
+    jobs: &Receiver<Utterance>,
+    results: &Sender<SpeechMsg>,
+) {
+    let config = TranscriberConfig {
+        threads,
+        ..TranscriberConfig::default()
+    };
+    let mut pipeline = match SpeechPipeline::installed(models, config) {
         Ok(p) => p,
         Err(e) => {
             let _ = results.send(SpeechMsg::Unavailable(format!(

@@ -74,11 +74,15 @@ impl AudioContext {
 /// Transcriber settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TranscriberConfig {
-    /// Threads for whisper.cpp (and the OpenBLAS products it calls). The default, one, is
-    /// also the fastest on this 2-core machine: for 1-3 s utterances p50 505 ms against
-    /// 704 ms at two, and 536 ms with the other core kept busy. ggml's worker threads spin
-    /// while they wait for each other, so more threads than free cores stalled for up to a
-    /// minute (`tamer-lab speech bench --threads N`).
+    /// Threads for whisper.cpp (and the OpenBLAS products it calls). For 1-3 s utterances
+    /// on this 2-core machine (`tamer-lab speech bench --threads N`): one thread p50 498 ms,
+    /// and about the same with the other core kept busy; two threads p50 306 ms on an idle
+    /// machine, 957 ms with a core busy, and decodes stopped as runaways after 60 s in the
+    /// parallel test suite: ggml's workers wait for each other in a pure spin, which
+    /// stalls when they outnumber the free cores. (ggml built with OpenMP waits politely
+    /// but took 472 ms idle.) So the default is one; [`TranscriberConfig::for_spare_cores`]
+    /// gives two where the machine has cores to spare. Two threads also need OpenBLAS's
+    /// workers to sleep between products ([`crate::blas_threads`]): without that, 743 ms.
     pub threads: usize,
     /// Encoder context policy.
     pub audio_ctx: AudioContext,
@@ -97,6 +101,20 @@ impl Default for TranscriberConfig {
             audio_ctx: AudioContext::DEFAULT,
             max_decode: Duration::from_secs(60),
             feedback_prompt: true,
+        }
+    }
+}
+
+impl TranscriberConfig {
+    /// The default settings with two threads where the machine has four cores or more, so
+    /// that two are likely free for whisper.cpp; one thread otherwise. For a process that
+    /// called [`crate::blas_threads::restart_with_quiet_openblas`] (see
+    /// [`TranscriberConfig::threads`]).
+    pub fn for_spare_cores() -> Self {
+        let cores = std::thread::available_parallelism().map_or(1, usize::from);
+        Self {
+            threads: if cores >= 4 { 2 } else { 1 },
+            ..Self::default()
         }
     }
 }

@@ -26,6 +26,7 @@ pub fn harness(
         models: ModelsDir::resolve(None),
         microphone: false,
         speech,
+        transcriber_threads: 1,
         repaint: None,
     });
     let app = GuiApp::new(
