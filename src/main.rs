@@ -6,6 +6,7 @@ mod cli;
 fn main() -> std::process::ExitCode {
     // SAFETY: nothing has touched the environment or started a thread of ours yet.
     unsafe {
+        #[cfg(unix)]
         tamer_speech::blas_threads::restart_with_quiet_openblas();
         tamer_learner::prepare_process_for_small_networks();
     }

@@ -7,6 +7,7 @@
 //!   [`SpokenFeedback`] `{transcript, score, onset, end, latency}`. Clips without words give no
 //!   feedback. The study engine makes the learner's feedback event from it (time = onset).
 //! - [`wer`]: word error rate after normalising case and punctuation, for the benchmarks.
+#[cfg(unix)]
 pub mod blas_threads;
 mod error;
 mod pipeline;
