@@ -238,10 +238,10 @@ impl Runner {
         let software = info.device_type == wgpu::DeviceType::Cpu;
         // A software rasteriser keeps the cores busy while it draws, and whisper.cpp's second
         // thread then only waits for them.
-        let transcriber_threads = if software {
-            1
+        let transcriber = if software {
+            TranscriberConfig::default()
         } else {
-            TranscriberConfig::for_spare_cores().threads
+            TranscriberConfig::for_spare_cores()
         };
         if software {
             // A software rasteriser (lavapipe) pays for every sample and every pixel: no
@@ -263,7 +263,7 @@ impl Runner {
             models: o.models.clone(),
             microphone: o.microphone,
             speech: o.speech,
-            transcriber_threads,
+            transcriber,
             repaint: Some(ctx.clone()),
         });
         let mut app = GuiApp::new(

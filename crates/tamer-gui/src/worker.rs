@@ -62,8 +62,8 @@ pub struct WorkerConfig {
     pub microphone: bool,
     /// Load the speech pipeline (Whisper and the sentiment model) on the speech thread.
     pub speech: bool,
-    /// whisper.cpp threads (see [`TranscriberConfig::threads`]).
-    pub transcriber_threads: usize,
+    /// Whisper's settings for the speech thread.
+    pub transcriber: TranscriberConfig,
     /// Told to repaint whenever a new state is published.
     pub repaint: Option<egui::Context>,
 }
@@ -385,10 +385,10 @@ impl State {
             let (job_tx, job_rx) = unbounded::<Utterance>();
             let (res_tx, res_rx) = unbounded();
             let models = config.models.clone();
-            let threads = config.transcriber_threads;
+            let transcriber = config.transcriber;
             std::thread::Builder::new()
                 .name("tamer-gui speech".into())
-                .spawn(move || speech_thread(&models, threads, &job_rx, &res_tx))
+                .spawn(move || speech_thread(&models, transcriber, &job_rx, &res_tx))
                 .expect("spawning the speech thread");
             (Some(job_tx), res_rx)
         } else {
@@ -687,15 +687,11 @@ impl State {
 
 fn speech_thread(
     models: &ModelsDir,
-    threads: usize,
+    transcriber: TranscriberConfig,
     jobs: &Receiver<Utterance>,
     results: &Sender<SpeechMsg>,
 ) {
-    let config = TranscriberConfig {
-        threads,
-        ..TranscriberConfig::default()
-    };
-    let mut pipeline = match SpeechPipeline::installed(models, config) {
+    let mut pipeline = match SpeechPipeline::installed(models, transcriber) {
         Ok(p) => p,
         Err(e) => {
             let _ = results.send(SpeechMsg::Unavailable(format!(

@@ -8,6 +8,7 @@ use std::time::Duration;
 use tamer_gui::scene::SceneTarget;
 use tamer_gui::{AppConfig, Command, GuiApp, ManualClock, Published, Worker, WorkerConfig};
 use tamer_models::ModelsDir;
+use tamer_speech::TranscriberConfig;
 
 /// The repository root (protocols and audio fixtures live there).
 pub fn repo() -> PathBuf {
@@ -26,7 +27,7 @@ pub fn harness(
         models: ModelsDir::resolve(None),
         microphone: false,
         speech,
-        transcriber_threads: 1,
+        transcriber: TranscriberConfig::default(),
         repaint: None,
     });
     let app = GuiApp::new(
