@@ -25,7 +25,7 @@ fn list_names_both_environments_with_their_actions() {
     assert_eq!(specs[0]["actions"].as_array().unwrap().len(), 3);
     assert_eq!(specs[0]["actions"][2]["name"], "push_right");
     assert_eq!(specs[1]["actions"].as_array().unwrap().len(), 7);
-    assert_eq!(specs[1]["observation"].as_array().unwrap().len(), 9);
+    assert_eq!(specs[1]["observation"].as_array().unwrap().len(), 12);
 }
 
 #[test]

@@ -186,7 +186,9 @@ fn seeded_goals_fill_the_goal_cube_and_repeat() {
         let observation = env.reset(seed, None).unwrap();
         let goal = env.goal();
         assert_eq!(&observation[6..9], &goal[..]);
+        let gripper = env.gripper();
         for i in 0..3 {
+            assert_eq!(observation[9 + i], goal[i] - gripper[i], "offset {i}");
             assert!(
                 (low[i]..=high[i]).contains(&goal[i]),
                 "seed {seed}: {goal:?}"
@@ -258,7 +260,10 @@ fn the_spec_follows_the_shared_contract() {
             "gripper_vz",
             "goal_x",
             "goal_y",
-            "goal_z"
+            "goal_z",
+            "goal_dx",
+            "goal_dy",
+            "goal_dz"
         ]
     );
     assert_eq!(spec.max_episode_steps, 50);

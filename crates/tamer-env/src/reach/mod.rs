@@ -26,7 +26,14 @@
 //! | 6     | goal x                  | 0.20  | 0.75 | m    |
 //! | 7     | goal y                  | -0.35 | 0.35 | m    |
 //! | 8     | goal z                  | 0.00  | 0.55 | m    |
+//! | 9     | goal x - gripper x      | -0.55 | 0.55 | m    |
+//! | 10    | goal y - gripper y      | -0.70 | 0.70 | m    |
+//! | 11    | goal z - gripper z      | -0.55 | 0.55 | m    |
 //!
+//! Indices 9-11 repeat what 0-2 and 6-8 already hold, as the offset a person watching
+//! sees ("a bit further left"). A network would otherwise have to learn the subtraction
+//! from a few hundred feedback events; with it, "move towards the goal" is one sign per
+//! axis. Their bounds are the workspace's width either way.
 //! The gripper position is the tool centre point between the fingers. The position
 //! bounds are the workspace box: the target box (below) widened by 5 cm for the
 //! arm's tracking lag. Each target step moves the gripper at about 1.25 m/s on
@@ -420,6 +427,12 @@ fn spec(config: &ReachConfig) -> EnvSpec {
         min: low[i],
         max: high[i],
     };
+    let offset = |name, i: usize| ObservationDim {
+        name,
+        unit: "m",
+        min: low[i] - high[i],
+        max: high[i] - low[i],
+    };
     let velocity = |name| ObservationDim {
         name,
         unit: "m/s",
@@ -447,6 +460,9 @@ fn spec(config: &ReachConfig) -> EnvSpec {
             position("goal_x", 0),
             position("goal_y", 1),
             position("goal_z", 2),
+            offset("goal_dx", 0),
+            offset("goal_dy", 1),
+            offset("goal_dz", 2),
         ],
         start_state: "goal_x, goal_y, goal_z (default: uniform in the cube of half-width \
                       goal_half_width, 0.15 m, around the start gripper position (0.45, 0, 0.25))",
@@ -510,7 +526,8 @@ impl Environment for ReachArm {
 
     fn observation(&self) -> Observation {
         let (p, v, g) = (self.gripper, self.gripper_velocity, self.goal);
-        Observation::from_slice(&[p.x, p.y, p.z, v.x, v.y, v.z, g.x, g.y, g.z])
+        let d = g - p;
+        Observation::from_slice(&[p.x, p.y, p.z, v.x, v.y, v.z, g.x, g.y, g.z, d.x, d.y, d.z])
     }
 
     fn state_fields(&self) -> Vec<StateField> {
