@@ -11,7 +11,7 @@ use crate::{
 };
 use std::sync::Arc;
 use std::time::Instant;
-use tamer_env::{EnvKind, Environment, ReachArm, make_env};
+use tamer_env::{EnvKind, Environment, ReachArm, ReachConfig, make_env};
 use tamer_learner::{FeedbackEvent, Learner, LearnerConfig, LearnerError};
 
 /// Seeds of the evaluation episodes: the same starts for every run and condition, and
@@ -107,7 +107,7 @@ pub fn oracle_for(env: EnvKind) -> Result<Arc<dyn Oracle>, SimulationError> {
             directions: (0..7)
                 .map(|a| ReachArm::action_direction(a).expect("the arm has 7 actions"))
                 .collect(),
-            success_radius: REACH_SUCCESS_RADIUS,
+            step_size: ReachConfig::default().step_size,
         })),
     }
 }
