@@ -60,6 +60,34 @@ fn an_expert_taught_learner_beats_the_untrained_one_on_mountain_car() {
 }
 
 #[test]
+fn an_expert_teaches_the_arm_to_reach_the_goal() {
+    let common = [
+        "--env",
+        "reach",
+        "--condition",
+        "deep-tamer",
+        "--seeds",
+        "2",
+        "--eval-episodes",
+        "20",
+        "--curve-episodes",
+        "0",
+    ];
+    let untrained = simulate(&[&common[..], &["--train-episodes", "0"]].concat());
+    let trained = simulate(&[&common[..], &["--train-episodes", "30"]].concat());
+    // Untrained, the gripper ends within 5 cm of the goal in almost no episode; 30
+    // episodes of expert key presses (about 440 events) bring it there in 75-85%.
+    let before = untrained["success_rate"].as_f64().unwrap();
+    let after = trained["success_rate"].as_f64().unwrap();
+    assert!(before <= 0.1, "untrained success {before}");
+    assert!(after >= 0.6, "trained success {after}");
+    for seed in trained["per_seed"].as_array().unwrap() {
+        let events = seed["feedback_events"].as_u64().unwrap();
+        assert!((300..=600).contains(&events), "feedback events {events}");
+    }
+}
+
+#[test]
 fn bad_input_is_refused_with_a_message_naming_it() {
     let run = |args: &[&str]| {
         let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))

@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tamer_env::EnvKind;
 use tamer_learner::{Condition, LearnerConfig};
-use tamer_teacher::simulation::{Modality, SeedResult, SimulationConfig, oracle_for, run_seed};
+use tamer_teacher::simulation::{
+    Modality, SeedResult, SimulationConfig, oracle_for, run_seed, teaching_step_seconds,
+};
 use tamer_teacher::{Oracle, PersonModel};
 
 #[derive(Debug, Args)]
@@ -43,9 +45,10 @@ pub struct SimulateArgs {
     /// The first seed.
     #[arg(long, default_value_t = 0)]
     first_seed: u64,
-    /// Virtual seconds per environment step.
-    #[arg(long, default_value_t = 0.1)]
-    step_seconds: f64,
+    /// Virtual seconds per environment step (default: the pace the shipped protocol
+    /// shows the environment at, 0.1 for MountainCar and 0.25 for the arm).
+    #[arg(long)]
+    step_seconds: Option<f64>,
     /// A JSON file with a learner section to use instead of the condition's preset.
     #[arg(long)]
     learner: Option<PathBuf>,
@@ -99,17 +102,19 @@ struct SeedSummary {
 /// In Eq. 3-4 the target network acts only through the labels of artificial states, so
 /// "+target network" without them trains exactly as the baseline (same seeds, same
 /// numbers); the row is kept to show that.
-fn ablation_variants() -> Vec<(&'static str, LearnerConfig)> {
-    let base = LearnerConfig::deep_tamer();
+/// Each starts from `env`'s presets ([`LearnerConfig::for_env`]).
+fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
+    let base = LearnerConfig::deep_tamer().for_env(env);
+    let nlp = LearnerConfig::nlp().for_env(env);
     let mut artificial = base.clone();
-    artificial.noise = LearnerConfig::nlp().noise;
+    artificial.noise = nlp.noise.clone();
     let mut target = base.clone();
-    target.target = LearnerConfig::nlp().target;
+    target.target = nlp.target.clone();
     vec![
         ("baseline", base),
         ("+artificial states", artificial),
         ("+target network", target),
-        ("both", LearnerConfig::nlp()),
+        ("both", nlp),
     ]
 }
 
@@ -117,7 +122,10 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if args.seeds == 0 || args.eval_episodes == 0 {
         bail!("--seeds and --eval-episodes must each be at least 1");
     }
-    if !(args.step_seconds.is_finite() && args.step_seconds > 0.0) {
+    let step_seconds = args
+        .step_seconds
+        .unwrap_or_else(|| teaching_step_seconds(args.env));
+    if !(step_seconds.is_finite() && step_seconds > 0.0) {
         bail!("--step-seconds must be a positive number of seconds");
     }
     let modality = match args.modality.as_str() {
@@ -137,12 +145,12 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                 .with_context(|| path.display().to_string())?;
             config
         }
-        None => args.condition.learner_preset(),
+        None => args.condition.learner_preset(args.env),
     };
     let groups: Vec<(String, LearnerConfig, String)> = if args.ablation {
         let mut g = Vec::new();
         for teacher in ["expert", "novice"] {
-            for (name, learner) in ablation_variants() {
+            for (name, learner) in ablation_variants(args.env) {
                 g.push((name.to_string(), learner, teacher.to_string()));
             }
         }
@@ -174,7 +182,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             train_episodes: args.train_episodes,
             eval_episodes: args.eval_episodes,
             curve_episodes: args.curve_episodes,
-            step_seconds: args.step_seconds,
+            step_seconds,
             seconds_per_word: 0.35,
         };
         bar.set_message(format!("{variant}, {teacher}"));

@@ -6,6 +6,7 @@
 
 use crate::LearnerError;
 use serde::{Deserialize, Serialize};
+use tamer_env::EnvKind;
 
 /// All hyperparameters of one learner.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,6 +37,11 @@ pub struct NetworkConfig {
     /// simulated expert's MountainCar mean return from -132 (1e-3, every 10 steps) to -121
     /// over 10 seeds (`tamer-lab simulate --condition deep-tamer`).
     pub learning_rate: f64,
+    /// Names of the observation dimensions the network sees, from the environment's spec
+    /// (`tamer-lab env list`); empty means all of them. Feedback that depends on a few of
+    /// the dimensions is learnt from fewer events when the network is not also shown the
+    /// rest: see [`LearnerConfig::for_env`].
+    pub inputs: Vec<String>,
 }
 
 /// The two credit-assignment windows.
@@ -157,6 +163,7 @@ impl Default for NetworkConfig {
         Self {
             hidden_layers: vec![64, 64],
             learning_rate: 3e-3,
+            inputs: Vec::new(),
         }
     }
 }
@@ -235,6 +242,48 @@ impl LearnerConfig {
             target: TargetConfig::default(),
             exploration_epsilon: 0.0,
         }
+    }
+
+    /// This preset adapted to teaching `env`. MountainCar keeps the paper's settings. The
+    /// arm's moves change from one step to the next, where the car's pushes last for many,
+    /// so the paper's ten-pair window credits each verdict mostly to moves it was not
+    /// about; with it no simulated teacher, not even one judging every step at once,
+    /// trained the arm past 2% success. For the arm, at its 4 steps/s pace:
+    /// - credit uniform over the 0.25 s before the feedback (one step's display time), so
+    ///   a prompt person's verdict lands mostly on the move it judged;
+    /// - half of the training moves random, so the verdicts cover moves the greedy policy
+    ///   would not try yet;
+    /// - the network sees only the gripper's velocity and the goal's offset from it, on
+    ///   which the verdicts depend.
+    ///
+    /// With the simulated expert pressing keys this took the arm from 0-2% to 90% success
+    /// in 60 episodes (`tamer-lab simulate --env reach --modality keys --train-episodes 60
+    /// --seeds 8`). A slower person needs a later window: set `credit` in the protocol's
+    /// learner section.
+    pub fn for_env(mut self, env: EnvKind) -> Self {
+        match env {
+            EnvKind::MountainCar => {}
+            EnvKind::Reach => {
+                self.credit = CreditConfig {
+                    window: CreditWindow::Time,
+                    min_delay: 0.0,
+                    max_delay: 0.25,
+                    ..CreditConfig::default()
+                };
+                self.exploration_epsilon = 0.5;
+                self.network.inputs = [
+                    "gripper_vx",
+                    "gripper_vy",
+                    "gripper_vz",
+                    "goal_dx",
+                    "goal_dy",
+                    "goal_dz",
+                ]
+                .map(String::from)
+                .to_vec();
+            }
+        }
+        self
     }
 
     /// Checks every field; the error names the first bad one as `section.field`.
@@ -390,13 +439,15 @@ impl Condition {
         }
     }
 
-    /// The learner preset: the paper adds artificial states and the target network only
-    /// in the NLP conditions.
-    pub fn learner_preset(self) -> LearnerConfig {
+    /// The learner preset for teaching `env`: the paper adds artificial states and the
+    /// target network only in the NLP conditions; [`LearnerConfig::for_env`] adds what the
+    /// task needs.
+    pub fn learner_preset(self, env: EnvKind) -> LearnerConfig {
         match self {
             Condition::DeepTamer | Condition::DeepTamerPauses => LearnerConfig::deep_tamer(),
             Condition::Nlp | Condition::NlpPauses => LearnerConfig::nlp(),
         }
+        .for_env(env)
     }
 
     /// Whether the simulation pauses for feedback in this condition.
@@ -454,11 +505,30 @@ mod tests {
         assert!(nlp.target.enabled);
         assert_eq!(nlp.noise.c, 0.1);
         assert_eq!(nlp.credit.steps, 10);
+        let mc = EnvKind::MountainCar;
         assert_eq!(
-            Condition::DeepTamerPauses.learner_preset(),
-            Condition::DeepTamer.learner_preset()
+            Condition::DeepTamerPauses.learner_preset(mc),
+            Condition::DeepTamer.learner_preset(mc)
         );
-        assert_eq!(Condition::NlpPauses.learner_preset(), nlp);
+        assert_eq!(Condition::NlpPauses.learner_preset(mc), nlp);
+    }
+
+    #[test]
+    fn the_arm_preset_changes_credit_exploration_and_inputs_only() {
+        let arm = Condition::Nlp.learner_preset(EnvKind::Reach);
+        arm.validate().unwrap();
+        assert_eq!(arm.credit.window, CreditWindow::Time);
+        assert_eq!((arm.credit.min_delay, arm.credit.max_delay), (0.0, 0.25));
+        assert_eq!(arm.exploration_epsilon, 0.5);
+        assert_eq!(arm.network.inputs.len(), 6);
+        let mut back = arm.clone();
+        back.credit = CreditConfig::default();
+        back.exploration_epsilon = 0.0;
+        back.network.inputs.clear();
+        assert_eq!(back, LearnerConfig::nlp());
+        let base = Condition::DeepTamer.learner_preset(EnvKind::Reach);
+        assert_eq!(base.noise.artificial_states, 0);
+        assert_eq!(base.credit, arm.credit);
     }
 
     /// A config edit that breaks one field, and the field the error must name.

@@ -95,14 +95,16 @@ impl Learner {
     pub fn new(config: LearnerConfig, spec: &EnvSpec, seed: u64) -> Result<Self, LearnerError> {
         config.validate()?;
         let (low, high) = (spec.observation_low(), spec.observation_high());
+        let inputs = network_inputs(&config.network.inputs, spec)?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let network = HNetwork::new(
-            low.len(),
+            inputs.len(),
             &config.network.hidden_layers,
             spec.num_actions(),
             &mut rng,
         )?;
-        Self::with_network(config, low, high, network, rng)
+        let normaliser = Normaliser::new(&low, &high, inputs);
+        Self::with_network(config, low, high, normaliser, network, rng)
     }
 
     /// A learner around a given network (tests with hand-set weights).
@@ -110,6 +112,7 @@ impl Learner {
         config: LearnerConfig,
         low: Vec<f64>,
         high: Vec<f64>,
+        normaliser: Normaliser,
         network: HNetwork,
         rng: ChaCha8Rng,
     ) -> Result<Self, LearnerError> {
@@ -132,7 +135,7 @@ impl Learner {
             .map(|(l, h)| config.noise.min_std_fraction * (h - l))
             .collect();
         Ok(Self {
-            normaliser: Normaliser::new(&low, &high),
+            normaliser,
             low,
             high,
             std_floors,
@@ -389,13 +392,14 @@ impl Learner {
     /// each with its action, label (h, or Eq. 4's mix for an artificial state) and c_t.
     fn rows(&mut self, windows: &[&FeedbackWindow]) -> Result<TrainingRows, LearnerError> {
         let dim = self.low.len();
+        let width = self.normaliser.width();
         let k = self.config.noise.artificial_states;
         let pairs: Vec<(&CreditedPair, f64)> = windows
             .iter()
             .flat_map(|w| w.pairs.iter().map(move |p| (p, w.h)))
             .collect();
         let rows = pairs.len() * (1 + k);
-        let mut x = Vec::with_capacity(rows * dim);
+        let mut x = Vec::with_capacity(rows * width);
         let mut actions = Vec::with_capacity(rows);
         let mut labels = Vec::with_capacity(rows);
         let mut weights = Vec::with_capacity(rows);
@@ -438,7 +442,9 @@ impl Learner {
                         TargetLabelAt::RealState => (0, real),
                         TargetLabelAt::ArtificialState => (real, real * k),
                     };
-                    let inputs = self.network.batch(&x[from * dim..(from + count) * dim])?;
+                    let inputs = self
+                        .network
+                        .batch(&x[from * width..(from + count) * width])?;
                     let idx = Tensor::from_slice(
                         &actions[from..from + count],
                         (count, 1),
@@ -469,6 +475,34 @@ impl Learner {
             windows: windows.len(),
         })
     }
+}
+
+/// The indices of the observation dimensions named in `network.inputs` (all of them when
+/// it is empty); an unknown or repeated name is an error that lists the valid ones.
+fn network_inputs(names: &[String], spec: &EnvSpec) -> Result<Vec<usize>, LearnerError> {
+    if names.is_empty() {
+        return Ok((0..spec.observation_dim()).collect());
+    }
+    let mut inputs = Vec::with_capacity(names.len());
+    for (k, name) in names.iter().enumerate() {
+        let field = format!("network.inputs[{k}]");
+        let Some(i) = spec.observation.iter().position(|d| d.name == name) else {
+            let known: Vec<&str> = spec.observation.iter().map(|d| d.name).collect();
+            return Err(LearnerError::invalid(
+                &field,
+                format!(
+                    "is '{name}', which {} does not observe; choose from {}",
+                    spec.id,
+                    known.join(", ")
+                ),
+            ));
+        };
+        if inputs.contains(&i) {
+            return Err(LearnerError::invalid(&field, format!("repeats '{name}'")));
+        }
+        inputs.push(i);
+    }
+    Ok(inputs)
 }
 
 /// One update's rows, normalised: what Eq. 3 + 4 sums over.
@@ -533,6 +567,7 @@ mod tests {
             config,
             vec![-1.0],
             vec![1.0],
+            Normaliser::new(&[-1.0], &[1.0], vec![0]),
             network,
             ChaCha8Rng::seed_from_u64(1),
         )
@@ -621,6 +656,33 @@ mod tests {
             .collect();
         assert_eq!(ran.iter().filter(|r| **r).count(), 2);
         assert!(ran[9] && ran[19]);
+    }
+
+    #[test]
+    fn the_network_sees_only_the_configured_inputs() {
+        use tamer_env::{Environment, MountainCar};
+        let env = MountainCar::default();
+        let mut config = LearnerConfig::deep_tamer();
+        config.network.inputs = vec!["velocity".into()];
+        let learner = Learner::new(config.clone(), env.spec(), 3).unwrap();
+        let at = |p: f64, v: f64| learner.predict(&[p, v]).unwrap();
+        assert_eq!(at(-1.0, 0.01), at(0.5, 0.01), "position must not matter");
+        assert_ne!(at(-1.0, 0.01), at(-1.0, -0.05), "velocity must matter");
+
+        config.network.inputs = vec!["velocity".into(), "speed".into()];
+        let unknown = Learner::new(config.clone(), env.spec(), 3).err().unwrap();
+        assert_eq!(
+            unknown.to_string(),
+            "invalid learner configuration: network.inputs[1] is 'speed', which \
+             mountain-car does not observe; choose from position, velocity"
+        );
+        config.network.inputs = vec!["velocity".into(), "velocity".into()];
+        let repeated = Learner::new(config, env.spec(), 3).err().unwrap();
+        assert!(
+            repeated
+                .to_string()
+                .contains("network.inputs[1] repeats 'velocity'")
+        );
     }
 
     #[test]

@@ -10,31 +10,42 @@ use rand::Rng;
 type Layer<T> = (T, T);
 
 /// Maps observations into [-1, 1] per dimension with the environment's bounds, so that
-/// dimensions of very different scale (MountainCar's position and velocity) train alike.
+/// dimensions of very different scale (MountainCar's position and velocity) train alike,
+/// and keeps only the dimensions the network is configured to see, in that order.
 #[derive(Clone, Debug)]
 pub struct Normaliser {
+    inputs: Vec<usize>,
     low: Vec<f64>,
     scale: Vec<f64>,
 }
 
 impl Normaliser {
-    /// A normaliser for the given observation bounds.
-    pub fn new(low: &[f64], high: &[f64]) -> Self {
-        let scale = low
+    /// A normaliser for the given observation bounds that passes on the dimensions
+    /// `inputs` (indices into the observation).
+    pub fn new(low: &[f64], high: &[f64], inputs: Vec<usize>) -> Self {
+        let scale = inputs
             .iter()
-            .zip(high)
-            .map(|(l, h)| if h > l { 2.0 / (h - l) } else { 1.0 })
+            .map(|&i| {
+                let (l, h) = (low[i], high[i]);
+                if h > l { 2.0 / (h - l) } else { 1.0 }
+            })
             .collect();
         Self {
-            low: low.to_vec(),
+            low: inputs.iter().map(|&i| low[i]).collect(),
+            inputs,
             scale,
         }
     }
 
-    /// Appends the normalised observation to `out`.
+    /// How many values [`Normaliser::push`] appends: the network's input width.
+    pub fn width(&self) -> usize {
+        self.inputs.len()
+    }
+
+    /// Appends the normalised, selected observation to `out`.
     pub fn push(&self, obs: &[f64], out: &mut Vec<f32>) {
-        for ((x, l), s) in obs.iter().zip(&self.low).zip(&self.scale) {
-            out.push(((x - l) * s - 1.0) as f32);
+        for ((&i, l), s) in self.inputs.iter().zip(&self.low).zip(&self.scale) {
+            out.push(((obs[i] - l) * s - 1.0) as f32);
         }
     }
 }

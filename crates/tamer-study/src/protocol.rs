@@ -106,11 +106,11 @@ pub struct ConditionSpec {
 }
 
 impl ConditionSpec {
-    /// The learner this condition trains: the given one or the condition's preset.
-    pub fn learner_config(&self) -> LearnerConfig {
+    /// The learner this condition trains on `env`: the given one or the condition's preset.
+    pub fn learner_config(&self, env: EnvKind) -> LearnerConfig {
         self.learner
             .clone()
-            .unwrap_or_else(|| self.condition.learner_preset())
+            .unwrap_or_else(|| self.condition.learner_preset(env))
     }
 }
 

@@ -680,10 +680,10 @@ impl Session {
         )?;
         if let Stage::Training(block) = stage {
             let c = block.condition();
-            let spec_learner = self
-                .protocol
-                .condition(c)
-                .map_or_else(|| c.learner_preset(), |s| s.learner_config());
+            let spec_learner = self.protocol.condition(c).map_or_else(
+                || c.learner_preset(self.protocol.domain.kind()),
+                |s| s.learner_config(self.protocol.domain.kind()),
+            );
             let seed = mix(&[self.protocol.seed, u64::from(self.number), index as u64]);
             let mut env = self.protocol.domain.make()?;
             let mut learner = Learner::new(spec_learner, env.spec(), seed)?;

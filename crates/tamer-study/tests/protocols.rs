@@ -46,11 +46,15 @@ fn paper_protocols_follow_section_iv() {
         );
         assert_eq!(p.questionnaires.post_condition, ["sus", "nasa_tlx"]);
         // No learner given: each condition trains its preset (paper: noise and target only for NLP).
+        let env = p.domain.kind();
         for spec in &p.conditions {
-            assert_eq!(spec.learner_config(), spec.condition.learner_preset());
+            assert_eq!(spec.learner_config(env), spec.condition.learner_preset(env));
         }
-        assert_eq!(p.conditions[0].learner_config().noise.artificial_states, 0);
-        assert!(p.conditions[3].learner_config().target.enabled);
+        assert_eq!(
+            p.conditions[0].learner_config(env).noise.artificial_states,
+            0
+        );
+        assert!(p.conditions[3].learner_config(env).target.enabled);
     }
 }
 

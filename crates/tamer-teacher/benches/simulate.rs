@@ -11,7 +11,7 @@ fn bench(c: &mut Criterion) {
     let oracle = oracle_for(EnvKind::MountainCar).unwrap();
     let config = SimulationConfig {
         env: EnvKind::MountainCar,
-        learner: Condition::Nlp.learner_preset(),
+        learner: Condition::Nlp.learner_preset(EnvKind::MountainCar),
         person: PersonModel::expert(),
         modality: Modality::Speech,
         train_episodes: 20,

@@ -21,6 +21,17 @@ const EVAL_SEED_BASE: u64 = 1_000_000_000;
 /// Distance (m) within which a reach episode counts as a success at its end.
 pub const REACH_SUCCESS_RADIUS: f64 = 0.05;
 
+/// Seconds per step at the pace a person watches `env` at: MountainCar at 10 steps/s (the
+/// car's pushes last many steps), the arm at 4 (each move is its own verdict, and a
+/// person needs its quarter second to see it; at 10 steps/s the simulated expert's 0.25 s
+/// reaction lands two or three moves later). The shipped protocols use the same paces.
+pub fn teaching_step_seconds(env: EnvKind) -> f64 {
+    match env {
+        EnvKind::MountainCar => 0.1,
+        EnvKind::Reach => 0.25,
+    }
+}
+
 /// How the teacher gives feedback.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -44,7 +55,8 @@ pub struct SimulationConfig {
     pub eval_episodes: u32,
     /// Greedy episodes after each training episode for the learning curve (0: none).
     pub curve_episodes: u32,
-    /// Virtual seconds per environment step (10 steps/s: a pace a person can follow).
+    /// Virtual seconds per environment step ([`teaching_step_seconds`]: a pace a person
+    /// can follow).
     pub step_seconds: f64,
     /// Seconds per spoken word for the speech modality.
     pub seconds_per_word: f64,
