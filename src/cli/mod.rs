@@ -51,6 +51,17 @@ enum Command {
     Gui(gui::GuiArgs),
 }
 
+impl Cli {
+    /// Threads for candle's matrix products: one, except when training the sentiment head,
+    /// whose large batches gain from its `--threads`.
+    pub fn matmul_threads(&self) -> usize {
+        match &self.command {
+            Some(Command::Models(models::ModelsCommand::TrainSentiment(args))) => args.threads,
+            _ => 1,
+        }
+    }
+}
+
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     let Some(command) = cli.command else {

@@ -58,7 +58,7 @@ pub struct Args {
     no_calibration: bool,
     /// Encoder threads.
     #[arg(long, default_value_t = 2)]
-    threads: usize,
+    pub threads: usize,
     /// Sentences per encoder call.
     #[arg(long, default_value_t = DEFAULT_BATCH_SIZE)]
     batch_size: usize,

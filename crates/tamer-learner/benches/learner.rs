@@ -29,7 +29,7 @@ fn filled_learner() -> Learner {
 
 fn bench(c: &mut Criterion) {
     // As `tamer-lab` does at start (see the function's docs); criterion runs no other thread.
-    unsafe { tamer_learner::prepare_process_for_small_networks() };
+    unsafe { tamer_learner::prepare_process_for_small_networks(1) };
     let mut learner = filled_learner();
     c.bench_function(
         "minibatch update: 32 windows x 10 pairs x (1 + k=10)",

@@ -1,27 +1,33 @@
 //! Process-wide settings that candle's CPU backend needs to run small networks fast.
 //!
-//! Two costs dwarfed the arithmetic of the learner's updates (measured with `perf` on the
-//! learner bench, 2-core EPYC):
+//! Three costs dwarfed the arithmetic of the learner's updates (measured with `perf` on the
+//! learner bench):
 //! - candle asks for its thread count on every matrix product, and without
 //!   `RAYON_NUM_THREADS` in the environment that means parsing `/proc/cpuinfo` each time:
 //!   a greedy action took 108 us, of which about 100 us was that parse (10 us with it set).
+//! - Split over two threads, a product of the update's size (3,520 x 64 by 64 x 64) spends
+//!   more in waking and waiting for the other thread than it saves: a quarter of the
+//!   update's profile was futex waits and wake-ups. One thread took the update from 3.5 to
+//!   2.3 ms on a 2-core Xeon, and scoring a sentence with the sentiment encoder from 9.6 to
+//!   7.6-9.6 ms (`cargo bench -p tamer-learner`, `-p tamer-sentiment`).
 //! - glibc's malloc gives blocks above 128 KiB their own `mmap` and returns them on free, so
 //!   every activation of a 3,520-row minibatch (900 KB) was page-faulted in afresh and its
 //!   unmapping interrupted the other core: raising the thresholds keeps that memory in the
-//!   heap (an update 11.8 -> 8.4 ms).
+//!   heap (an update 11.8 -> 8.4 ms on a 2-core EPYC).
 
-/// Applies both settings: `RAYON_NUM_THREADS` = the available parallelism (candle's own
-/// default, computed once) unless the user set it, and glibc's mmap and trim thresholds at
-/// 64 and 128 MiB.
+/// Applies those settings: `RAYON_NUM_THREADS` = `matmul_threads` unless the user set it
+/// (candle reads it for every matrix product; 1 suits the learner and the scorer, and
+/// training the sentiment head on many sentences at once gains from more), and glibc's
+/// mmap and trim thresholds at 64 and 128 MiB.
 ///
 /// # Safety
 /// It sets an environment variable, which is only sound while no other thread runs: call it
 /// first thing in `main`.
-pub unsafe fn prepare_process_for_small_networks() {
+pub unsafe fn prepare_process_for_small_networks(matmul_threads: usize) {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-        let threads = std::thread::available_parallelism().map_or(1, usize::from);
+        let threads = matmul_threads.max(1).to_string();
         // SAFETY: the caller guarantees that no other thread is running yet.
-        unsafe { std::env::set_var("RAYON_NUM_THREADS", threads.to_string()) };
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", threads) };
     }
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only changes allocator parameters; glibc serialises it internally.
