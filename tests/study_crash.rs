@@ -7,12 +7,18 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use study_common::*;
 
+/// Training episodes per condition. The kill comes 150 steps into the second condition,
+/// and the session runs on while the test notices that, so the condition must be long
+/// enough not to end first: with 4 episodes (250 steps to spare) it sometimes did.
+const EPISODES: usize = 8;
+
 #[test]
 fn a_killed_session_resumes_without_losing_or_repeating_anything() {
     let dir = tempfile::tempdir().unwrap();
-    // 4 conditions x 4 episodes of 100 steps, keys from a simulated expert teacher; no speech
+    // 4 conditions x 8 episodes of 100 steps, keys from a simulated expert teacher; no speech
     // (the crash path does not depend on it, and the test stays fast).
-    let protocol = short_protocol(dir.path(), 100, serde_json::json!({"episodes": 4}), 2, &[]);
+    let training = serde_json::json!({ "episodes": EPISODES });
+    let protocol = short_protocol(dir.path(), 100, training, 2, &[]);
     let script = serde_json::json!({
         "answers": {"sus": sus(4)},
         "blocks": {"default": {"teacher": {"person": "expert", "seed": 9}}}
@@ -64,7 +70,7 @@ fn a_killed_session_resumes_without_losing_or_repeating_anything() {
         .iter()
         .filter(|e| e["condition"] == killed_condition(&killed))
         .count();
-    assert!((1..4).contains(&episodes_done), "{episodes_done}");
+    assert!((1..EPISODES).contains(&episodes_done), "{episodes_done}");
 
     let out = tamer_lab(&args("resume"));
     assert!(
@@ -111,7 +117,7 @@ fn a_killed_session_resumes_without_losing_or_repeating_anything() {
         );
         *episode_ends.entry(key).or_default() += 1;
     }
-    assert_eq!(episode_ends.len(), 16, "{episode_ends:?}");
+    assert_eq!(episode_ends.len(), 4 * EPISODES, "{episode_ends:?}");
     assert!(episode_ends.values().all(|&n| n == 1), "{episode_ends:?}");
     let completed: Vec<u64> = events(&log, "stage_completed")
         .iter()
@@ -133,9 +139,9 @@ fn a_killed_session_resumes_without_losing_or_repeating_anything() {
         .filter(|r| r["condition"] == killed_condition(&killed))
         .count()
         - 100 * episodes_done;
-    assert_eq!(interrupted_steps, 400 + cut_off);
+    assert_eq!(interrupted_steps, 100 * EPISODES + cut_off);
 
-    // The export leaves the cut-off steps out: 4 episodes per condition, once each.
+    // The export leaves the cut-off steps out: every episode of every condition, once each.
     let export = dir.path().join("export");
     tamer_lab_ok(&[
         "study",
@@ -145,7 +151,7 @@ fn a_killed_session_resumes_without_losing_or_repeating_anything() {
         export.to_str().unwrap(),
     ]);
     let episodes = std::fs::read_to_string(export.join("episodes.csv")).unwrap();
-    assert_eq!(episodes.lines().count(), 1 + 16, "{episodes}");
+    assert_eq!(episodes.lines().count(), 1 + 4 * EPISODES, "{episodes}");
     let sessions = std::fs::read_to_string(export.join("sessions.csv")).unwrap();
     assert!(sessions.contains(",finished,1,"), "{sessions}");
 }
