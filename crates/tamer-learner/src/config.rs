@@ -258,8 +258,9 @@ impl LearnerConfig {
     ///
     /// With the simulated expert pressing keys this took the arm from 0-2% to 90% success
     /// in 60 episodes (`tamer-lab simulate --env reach --modality keys --train-episodes 60
-    /// --seeds 8`). A slower person needs a later window: set `credit` in the protocol's
-    /// learner section.
+    /// --seeds 8`). A slower person needs a later window: give the condition's whole
+    /// learner section in the protocol with another `credit` (a partial section is filled
+    /// from the plain `nlp` preset, not from this one).
     pub fn for_env(mut self, env: EnvKind) -> Self {
         match env {
             EnvKind::MountainCar => {}
