@@ -30,6 +30,11 @@ pub struct SimulateArgs {
     /// How the teacher gives feedback: keys, speech, or auto (speech in the nlp conditions).
     #[arg(long, default_value = "auto")]
     modality: String,
+    /// Practice episodes before training when the learner's credit is fitted to the
+    /// teacher (`credit.fit_to_teacher`, on in the presets): the teacher's reaction delay
+    /// is measured in them, on a throw-away learner (10: the paper's practice).
+    #[arg(long, default_value_t = 10)]
+    practice_episodes: u32,
     /// Training episodes per seed (0 evaluates the untrained learner).
     #[arg(long, default_value_t = 20)]
     train_episodes: u32,
@@ -89,6 +94,10 @@ struct GroupResult {
 struct SeedSummary {
     seed: u64,
     solved: bool,
+    /// The teacher's reaction delay measured in practice, seconds (None: not fitted).
+    fitted_delay: Option<f64>,
+    /// The credit window training used, seconds before the feedback (None: a steps window).
+    credit_window: Option<[f64; 2]>,
     feedback_events: u64,
     training_steps: u64,
     eval_mean_return: f64,
@@ -179,6 +188,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             learner,
             person: person_model(&teacher)?,
             modality,
+            practice_episodes: args.practice_episodes,
             train_episodes: args.train_episodes,
             eval_episodes: args.eval_episodes,
             curve_episodes: args.curve_episodes,
@@ -259,6 +269,8 @@ fn summarise(variant: String, teacher: String, seeds: Vec<SeedResult>) -> GroupR
             .map(|s| SeedSummary {
                 seed: s.seed,
                 solved: s.solved,
+                fitted_delay: s.fitted_delay.as_ref().map(|f| f.delay),
+                credit_window: s.credit_window,
                 feedback_events: s.feedback_events,
                 training_steps: s.training_steps,
                 eval_mean_return: s.eval.mean_return,
@@ -280,11 +292,15 @@ fn print_text(args: &SimulateArgs, modality: Modality, results: &[GroupResult]) 
     if !args.ablation {
         let g = &results[0];
         println!("condition {}, teacher {}", g.variant, g.teacher);
-        println!("seed  feedback  eval mean +- sd    agent score  success  solved  wall s");
+        println!(
+            "seed  credit window s  feedback  eval mean +- sd    agent score  success  solved  wall s"
+        );
         for s in &g.per_seed {
             println!(
-                "{:>4}  {:>8}  {:>8.1} +- {:<6.1}  {:>11.1}  {:>7}  {:>6}  {:>6.2}",
+                "{:>4}  {:>15}  {:>8}  {:>8.1} +- {:<6.1}  {:>11.1}  {:>7}  {:>6}  {:>6.2}",
                 s.seed,
+                s.credit_window
+                    .map_or("pairs".into(), |[lo, hi]| format!("{lo:.2}-{hi:.2}")),
                 s.feedback_events,
                 s.eval_mean_return,
                 s.eval_std_return,

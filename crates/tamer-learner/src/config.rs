@@ -71,6 +71,30 @@ pub struct CreditConfig {
     pub min_delay: f64,
     /// End of the `time` window before the feedback, seconds (Deep TAMER: 4).
     pub max_delay: f64,
+    /// Replace this window by one fitted to the teacher once their reaction delay has been
+    /// measured (in practice): see [`CreditConfig::fitted_to`]. The window above is used
+    /// until then. People react at their own pace, and a window that misses it credits
+    /// the wrong moves.
+    pub fit_to_teacher: bool,
+    /// Width, seconds, of the fitted `time` window, centred on the measured delay.
+    pub fit_width: f64,
+}
+
+impl CreditConfig {
+    /// The `time` window of `fit_width` seconds centred on a measured reaction `delay`
+    /// (cut at 0): what a teacher's feedback at `t` most likely judged was on screen
+    /// around `t - delay`.
+    pub fn fitted_to(&self, delay: f64) -> CreditConfig {
+        let half = self.fit_width / 2.0;
+        let min_delay = (delay - half).max(0.0);
+        CreditConfig {
+            window: CreditWindow::Time,
+            min_delay,
+            max_delay: delay + half,
+            fit_to_teacher: false,
+            ..self.clone()
+        }
+    }
 }
 
 /// The feedback buffer (Deep TAMER's replay scheme).
@@ -176,6 +200,8 @@ impl Default for CreditConfig {
             step_weight: None,
             min_delay: 0.2,
             max_delay: 4.0,
+            fit_to_teacher: false,
+            fit_width: 0.3,
         }
     }
 }
@@ -244,13 +270,25 @@ impl LearnerConfig {
         }
     }
 
-    /// This preset adapted to teaching `env`. MountainCar keeps the paper's settings. The
-    /// arm's moves change from one step to the next, where the car's pushes last for many,
-    /// so the paper's ten-pair window credits each verdict mostly to moves it was not
-    /// about; with it no simulated teacher, not even one judging every step at once,
-    /// trained the arm past 2% success. For the arm, at its 4 steps/s pace:
-    /// - credit uniform over the 0.25 s before the feedback (one step's display time), so
-    ///   a prompt person's verdict lands mostly on the move it judged;
+    /// This preset adapted to teaching `env`.
+    ///
+    /// In both, credit is fitted to the teacher (`credit.fit_to_teacher`): once practice has
+    /// measured their reaction delay, a 0.3 s time window centred on it replaces the window
+    /// below. The paper's ten pairs at 10 steps/s spread each verdict over a second, and even
+    /// a teacher judging every step at once then solved MountainCar in 1 of 10 seeds, against
+    /// 8 of 10 with one pair. With the simulated expert pressing keys the fitted window took
+    /// MountainCar from 11 to 19 of 30 seeds solved (`tamer-lab simulate --condition
+    /// deep-tamer --modality keys --seeds 30`).
+    ///
+    /// MountainCar otherwise keeps the paper's settings, with 10% random moves in training
+    /// (fewer seeds stuck at -200). The arm's moves change from one step to the next, where
+    /// the car's pushes last for many, so the paper's ten-pair window credits each verdict
+    /// mostly to moves it was not about; with it no simulated teacher, not even one judging
+    /// every step at once, trained the arm past 2% success. For the arm, at its 4 steps/s
+    /// pace:
+    /// - credit uniform over the 0.25 s before the feedback (one step's display time) until
+    ///   the delay is measured, so a prompt person's verdict lands mostly on the move it
+    ///   judged;
     /// - half of the training moves random, so the verdicts cover moves the greedy policy
     ///   would not try yet;
     /// - the network sees only the gripper's velocity and the goal's offset from it, on
@@ -258,17 +296,20 @@ impl LearnerConfig {
     ///
     /// With the simulated expert pressing keys this took the arm from 0-2% to 90% success
     /// in 60 episodes (`tamer-lab simulate --env reach --modality keys --train-episodes 60
-    /// --seeds 8`). A slower person needs a later window: give the condition's whole
-    /// learner section in the protocol with another `credit` (a partial section is filled
-    /// from the plain `nlp` preset, not from this one).
+    /// --seeds 8`). A partial protocol learner section is filled from the plain `nlp`
+    /// preset, not from this one: give the condition's whole learner section.
     pub fn for_env(mut self, env: EnvKind) -> Self {
+        self.credit.fit_to_teacher = true;
         match env {
-            EnvKind::MountainCar => {}
+            EnvKind::MountainCar => {
+                self.exploration_epsilon = 0.1;
+            }
             EnvKind::Reach => {
                 self.credit = CreditConfig {
                     window: CreditWindow::Time,
                     min_delay: 0.0,
                     max_delay: 0.25,
+                    fit_to_teacher: true,
                     ..CreditConfig::default()
                 };
                 self.exploration_epsilon = 0.5;
@@ -319,6 +360,8 @@ impl LearnerConfig {
                 ),
             ));
         }
+
+        positive("credit.fit_width", c.fit_width)?;
 
         let r = &self.replay;
         if r.replay_every == 0 {
@@ -511,7 +554,28 @@ mod tests {
             Condition::DeepTamerPauses.learner_preset(mc),
             Condition::DeepTamer.learner_preset(mc)
         );
-        assert_eq!(Condition::NlpPauses.learner_preset(mc), nlp);
+        let mut car = Condition::NlpPauses.learner_preset(mc);
+        assert!(car.credit.fit_to_teacher);
+        assert_eq!(car.exploration_epsilon, 0.1);
+        car.credit.fit_to_teacher = false;
+        car.exploration_epsilon = 0.0;
+        assert_eq!(car, nlp);
+    }
+
+    #[test]
+    fn a_fitted_window_is_centred_on_the_delay_and_cut_at_zero() {
+        let credit = CreditConfig::default();
+        assert_eq!(credit.fit_width, 0.3);
+        let fitted = credit.fitted_to(0.5);
+        assert_eq!(fitted.window, CreditWindow::Time);
+        assert_eq!((fitted.min_delay, fitted.max_delay), (0.35, 0.65));
+        assert!(!fitted.fit_to_teacher, "a fitted window is final");
+        let early = credit.fitted_to(0.1);
+        assert_eq!(early.min_delay, 0.0);
+        assert!((early.max_delay - 0.25).abs() < 1e-12);
+        let mut config = LearnerConfig::nlp();
+        config.credit = early;
+        config.validate().unwrap();
     }
 
     #[test]
@@ -523,6 +587,7 @@ mod tests {
         assert_eq!(arm.exploration_epsilon, 0.5);
         assert_eq!(arm.network.inputs.len(), 6);
         let mut back = arm.clone();
+        assert!(arm.credit.fit_to_teacher);
         back.credit = CreditConfig::default();
         back.exploration_epsilon = 0.0;
         back.network.inputs.clear();
@@ -554,6 +619,7 @@ mod tests {
             (|c| c.credit.max_delay = 0.1, "credit.max_delay"),
             (|c| c.noise.min_std_fraction = 2.0, "noise.min_std_fraction"),
             (|c| c.exploration_epsilon = 1.5, "exploration_epsilon"),
+            (|c| c.credit.fit_width = 0.0, "credit.fit_width"),
         ];
         for (break_it, field) in cases {
             let mut config = LearnerConfig::nlp();

@@ -14,6 +14,7 @@ fn bench(c: &mut Criterion) {
         learner: Condition::Nlp.learner_preset(EnvKind::MountainCar),
         person: PersonModel::expert(),
         modality: Modality::Speech,
+        practice_episodes: 3,
         train_episodes: 20,
         eval_episodes: 100,
         curve_episodes: 0,

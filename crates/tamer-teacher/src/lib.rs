@@ -3,11 +3,13 @@
 
 mod oracle;
 mod person;
+mod reaction;
 pub mod simulation;
 mod teacher;
 
 pub use oracle::{MountainCarOracle, MountainCarOracleConfig, Oracle, ReachOracle};
 pub use person::PersonModel;
+pub use reaction::{DelayFit, MIN_EVENTS, ShownStep, fit_reaction_delay};
 pub use teacher::{
     BankRatingScorer, Phrase, PhraseBank, SentimentScorer, SimulatedTeacher, Teacher,
     TeacherFeedback, Utterance, VerbalTeacher,

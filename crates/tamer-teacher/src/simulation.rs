@@ -6,12 +6,14 @@
 //! for its replay schedule. Nothing waits on the wall clock, so it runs at full speed.
 
 use crate::{
-    BankRatingScorer, MountainCarOracle, MountainCarOracleConfig, Oracle, PersonModel, PhraseBank,
-    ReachOracle, SimulatedTeacher, Teacher, VerbalTeacher,
+    BankRatingScorer, DelayFit, MountainCarOracle, MountainCarOracleConfig, Oracle, PersonModel,
+    PhraseBank, ReachOracle, ShownStep, SimulatedTeacher, Teacher, VerbalTeacher,
+    fit_reaction_delay,
 };
 use std::sync::Arc;
 use std::time::Instant;
 use tamer_env::{EnvKind, Environment, ReachArm, ReachConfig, make_env};
+use tamer_learner::config::CreditWindow;
 use tamer_learner::{FeedbackEvent, Learner, LearnerConfig, LearnerError};
 
 /// Seeds of the evaluation episodes: the same starts for every run and condition, and
@@ -49,6 +51,10 @@ pub struct SimulationConfig {
     pub learner: LearnerConfig,
     pub person: PersonModel,
     pub modality: Modality,
+    /// Practice episodes before training, on a throw-away learner, from which the
+    /// teacher's reaction delay is measured when the learner's credit is
+    /// `fit_to_teacher` (otherwise none are run).
+    pub practice_episodes: u32,
     /// Training episodes with the teacher.
     pub train_episodes: u32,
     /// Greedy evaluation episodes at the end (100: Gym's "solved" test).
@@ -88,6 +94,12 @@ pub struct Evaluation {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct SeedResult {
     pub seed: u64,
+    /// The teacher's reaction delay measured in practice (None: not fitted, or too few
+    /// practice events, in which case training used the configured window).
+    pub fitted_delay: Option<DelayFit>,
+    /// The `time` credit window training used, `[min_delay, max_delay]` seconds (None:
+    /// a `steps` window).
+    pub credit_window: Option<[f64; 2]>,
     pub feedback_events: u64,
     pub training_steps: u64,
     pub eval: Evaluation,
@@ -192,8 +204,99 @@ pub fn gripper_distance(obs: &[f64]) -> f64 {
         .sqrt()
 }
 
+/// Longest reaction delay a practice fit considers, seconds.
+const MAX_FITTED_DELAY: f64 = 2.0;
+
+/// The virtual clock and the feedback not yet due, shared by practice and training.
+struct Timeline {
+    clock: f64,
+    pending: Vec<FeedbackEvent>,
+}
+
+/// What practice records for the delay fit.
+#[derive(Default)]
+struct PracticeLog {
+    steps: Vec<ShownStep>,
+    events: Vec<FeedbackEvent>,
+}
+
+/// Runs one episode from `reset_seed` with the teacher watching; returns its return.
+#[allow(clippy::too_many_arguments)]
+fn run_episode(
+    config: &SimulationConfig,
+    env: &mut dyn Environment,
+    learner: &mut Learner,
+    teacher: &mut dyn Teacher,
+    timeline: &mut Timeline,
+    reset_seed: u64,
+    mut log: Option<&mut PracticeLog>,
+) -> Result<f64, SimulationError> {
+    let mut obs = env.reset(reset_seed, None)?;
+    let mut total = 0.0;
+    loop {
+        let action = learner.act(&obs)?;
+        learner.record_step(&obs, action, timeline.clock)?;
+        let feedback = teacher
+            .watch(&obs, action, timeline.clock)
+            .map_err(SimulationError::Teacher)?;
+        if let Some(log) = log.as_deref_mut() {
+            log.steps.push(ShownStep {
+                time: timeline.clock,
+                observation: obs.to_vec(),
+                action,
+            });
+            log.events.extend(feedback.iter().map(|f| f.event));
+        }
+        timeline.pending.extend(feedback.map(|f| f.event));
+        let step = env.step(action)?;
+        total += step.reward;
+        timeline.clock += config.step_seconds;
+        deliver(learner, &mut timeline.pending, timeline.clock)?;
+        learner.on_env_step()?;
+        obs = step.observation;
+        if step.done() {
+            break;
+        }
+    }
+    timeline.clock += config.step_seconds;
+    Ok(total)
+}
+
+/// Practice on a throw-away learner, then the teacher's reaction delay from it.
+fn practise(
+    config: &SimulationConfig,
+    env: &mut dyn Environment,
+    teacher: &mut dyn Teacher,
+    timeline: &mut Timeline,
+    oracle: &dyn Oracle,
+    seed: u64,
+) -> Result<Option<DelayFit>, SimulationError> {
+    let mut learner = Learner::new(config.learner.clone(), env.spec(), seed ^ 0x9EAC_71CE)?;
+    let mut log = PracticeLog::default();
+    for episode in 0..config.practice_episodes {
+        let reset_seed = seed * 100_000 + 50_000 + u64::from(episode);
+        run_episode(
+            config,
+            env,
+            &mut learner,
+            teacher,
+            timeline,
+            reset_seed,
+            Some(&mut log),
+        )?;
+    }
+    timeline.pending.clear();
+    Ok(fit_reaction_delay(
+        &log.steps,
+        &log.events,
+        oracle,
+        MAX_FITTED_DELAY,
+    ))
+}
+
 /// Trains one learner with one teacher and evaluates it; `on_episode` is called after
-/// every training episode (for a progress bar).
+/// every training episode (for a progress bar). When the learner's credit is
+/// `fit_to_teacher`, practice episodes come first and fit its window to the teacher.
 pub fn run_seed(
     config: &SimulationConfig,
     oracle: Arc<dyn Oracle>,
@@ -203,34 +306,42 @@ pub fn run_seed(
     let started = Instant::now();
     let mut env = make_env(config.env);
     let mut eval_env = make_env(config.env);
-    let mut learner = Learner::new(config.learner.clone(), env.spec(), seed)?;
-    let mut teacher = teacher_for(config, oracle, seed)?;
-    let mut pending: Vec<FeedbackEvent> = Vec::new();
-    let mut clock = 0.0;
+    let mut teacher = teacher_for(config, oracle.clone(), seed)?;
+    let mut timeline = Timeline {
+        clock: 0.0,
+        pending: Vec::new(),
+    };
+    let mut learner_config = config.learner.clone();
+    let fitted_delay = if learner_config.credit.fit_to_teacher && config.practice_episodes > 0 {
+        practise(
+            config,
+            env.as_mut(),
+            teacher.as_mut(),
+            &mut timeline,
+            oracle.as_ref(),
+            seed,
+        )?
+    } else {
+        None
+    };
+    if let Some(fit) = &fitted_delay {
+        learner_config.credit = learner_config.credit.fitted_to(fit.delay);
+    }
+    let credit = &learner_config.credit;
+    let credit_window =
+        (credit.window == CreditWindow::Time).then_some([credit.min_delay, credit.max_delay]);
+    let mut learner = Learner::new(learner_config, env.spec(), seed)?;
     let mut curve = Vec::with_capacity(config.train_episodes as usize);
     for episode in 0..config.train_episodes {
-        let mut obs = env.reset(seed * 100_000 + u64::from(episode), None)?;
-        let mut total = 0.0;
-        loop {
-            let action = learner.act(&obs)?;
-            learner.record_step(&obs, action, clock)?;
-            if let Some(feedback) = teacher
-                .watch(&obs, action, clock)
-                .map_err(SimulationError::Teacher)?
-            {
-                pending.push(feedback.event);
-            }
-            let step = env.step(action)?;
-            total += step.reward;
-            clock += config.step_seconds;
-            deliver(&mut learner, &mut pending, clock)?;
-            learner.on_env_step()?;
-            obs = step.observation;
-            if step.done() {
-                break;
-            }
-        }
-        clock += config.step_seconds;
+        let train_return = run_episode(
+            config,
+            env.as_mut(),
+            &mut learner,
+            teacher.as_mut(),
+            &mut timeline,
+            seed * 100_000 + u64::from(episode),
+            None,
+        )?;
         let eval_mean_return = if config.curve_episodes > 0 {
             let e = evaluate(
                 eval_env.as_mut(),
@@ -245,12 +356,12 @@ pub fn run_seed(
         curve.push(CurvePoint {
             episode: episode + 1,
             feedback_events: learner.feedback_events(),
-            train_return: total,
+            train_return,
             eval_mean_return,
         });
         on_episode();
     }
-    deliver(&mut learner, &mut pending, f64::INFINITY)?;
+    deliver(&mut learner, &mut timeline.pending, f64::INFINITY)?;
     let eval = evaluate(
         eval_env.as_mut(),
         &learner,
@@ -266,6 +377,8 @@ pub fn run_seed(
     };
     Ok(SeedResult {
         seed,
+        fitted_delay,
+        credit_window,
         feedback_events: learner.feedback_events(),
         training_steps: learner.training_steps(),
         eval,

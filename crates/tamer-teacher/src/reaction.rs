@@ -1,0 +1,166 @@
+//! Measuring a teacher's reaction delay from their feedback, so that credit can be given
+//! to the moves they were judging ([`tamer_learner::config::CreditConfig::fitted_to`]).
+//!
+//! A feedback at time `t` judged the step on screen at `t - d` for the person's delay `d`.
+//! For each candidate delay, pair every feedback value with the oracle's verdict on the
+//! step shown that long before it; the delay at which the two agree best (Pearson
+//! correlation) is the person's. It needs an oracle, which both environments have, and no
+//! knowledge of the person.
+
+use crate::Oracle;
+use tamer_learner::FeedbackEvent;
+
+/// A step as the teacher saw it: shown from `time` until the next step's time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShownStep {
+    pub time: f64,
+    pub observation: Vec<f64>,
+    pub action: usize,
+}
+
+/// The measured delay and how sure it is.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct DelayFit {
+    /// Seconds from a step's display to the feedback about it: the middle of the run of
+    /// delays around the best whose agreement is within 10% of it.
+    pub delay: f64,
+    /// Correlation of feedback and verdict at that delay.
+    pub correlation: f64,
+    /// Feedback events it was measured from.
+    pub events: usize,
+}
+
+/// Candidate delays are tried every this many seconds.
+const RESOLUTION: f64 = 0.01;
+
+/// Fewest events a fit is made from; below that the caller keeps its default window.
+pub const MIN_EVENTS: usize = 20;
+
+/// Fits the reaction delay, trying delays from 0 to `max_delay` seconds. `None` when there
+/// are fewer than [`MIN_EVENTS`] events after the first step, or the feedback agrees with
+/// the oracle at no delay (a correlation of at most 0).
+pub fn fit_reaction_delay(
+    steps: &[ShownStep],
+    events: &[FeedbackEvent],
+    oracle: &dyn Oracle,
+    max_delay: f64,
+) -> Option<DelayFit> {
+    let first = steps.first()?.time;
+    let events: Vec<&FeedbackEvent> = events.iter().filter(|e| e.time >= first).collect();
+    if events.len() < MIN_EVENTS {
+        return None;
+    }
+    let verdicts: Vec<f64> = steps
+        .iter()
+        .map(|s| oracle.judge(&s.observation, s.action))
+        .collect();
+    let values: Vec<f64> = events.iter().map(|e| e.value).collect();
+    let candidates = (max_delay / RESOLUTION).floor() as usize + 1;
+    let agreement: Vec<f64> = (0..candidates)
+        .map(|i| {
+            let delay = i as f64 * RESOLUTION;
+            let judged: Vec<f64> = events
+                .iter()
+                .map(|e| {
+                    let shown = steps.partition_point(|s| s.time <= e.time - delay);
+                    verdicts[shown.max(1) - 1]
+                })
+                .collect();
+            correlation(&values, &judged)
+        })
+        .collect();
+    let peak = (0..candidates).fold(0, |b, i| if agreement[i] > agreement[b] { i } else { b });
+    let best = agreement[peak];
+    if best.is_nan() || best <= 0.0 {
+        return None;
+    }
+    let close = |i: usize| agreement[i] >= 0.9 * best;
+    let low = (0..=peak)
+        .rev()
+        .take_while(|&i| close(i))
+        .last()
+        .unwrap_or(peak);
+    let high = (peak..candidates)
+        .take_while(|&i| close(i))
+        .last()
+        .unwrap_or(peak);
+    let middle = (low + high) as f64 / 2.0;
+    Some(DelayFit {
+        delay: middle * RESOLUTION,
+        correlation: best,
+        events: events.len(),
+    })
+}
+
+/// Pearson correlation; 0 when either side is constant.
+fn correlation(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx).powi(2);
+        syy += (b - my).powi(2);
+    }
+    if sxx == 0.0 || syy == 0.0 {
+        0.0
+    } else {
+        sxy / (sxx * syy).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Approves action 0 and disapproves action 1.
+    struct Likes0;
+    impl Oracle for Likes0 {
+        fn judge(&self, _: &[f64], action: usize) -> f64 {
+            if action == 0 { 2.0 } else { -2.0 }
+        }
+    }
+
+    /// 10 steps/s with a pseudo-random action per step, and feedback on every third step
+    /// `delay` seconds after it was shown.
+    fn session(delay: f64, events: usize) -> (Vec<ShownStep>, Vec<FeedbackEvent>) {
+        let steps: Vec<ShownStep> = (0..events * 3 + 10)
+            .map(|i| ShownStep {
+                time: i as f64 * 0.1,
+                observation: vec![0.0],
+                action: (i * 7 + i / 3) % 5 % 2,
+            })
+            .collect();
+        let feedback = (0..events)
+            .map(|j| {
+                let s = &steps[j * 3];
+                FeedbackEvent {
+                    value: Likes0.judge(&s.observation, s.action),
+                    time: s.time + delay,
+                }
+            })
+            .collect();
+        (steps, feedback)
+    }
+
+    #[test]
+    fn the_delay_is_the_middle_of_the_judged_steps_display() {
+        // Feedback 0.45 s after a step shown for 0.1 s: any lag in (0.35, 0.45] finds it.
+        let (steps, events) = session(0.45, 40);
+        let fit = fit_reaction_delay(&steps, &events, &Likes0, 2.0).unwrap();
+        assert!((fit.delay - 0.4).abs() <= 0.011, "{fit:?}");
+        assert!(fit.correlation > 0.99, "{fit:?}");
+        assert_eq!(fit.events, 40);
+    }
+
+    #[test]
+    fn too_few_or_unrelated_events_give_no_fit() {
+        let (steps, events) = session(0.3, MIN_EVENTS - 1);
+        assert_eq!(fit_reaction_delay(&steps, &events, &Likes0, 2.0), None);
+        let (steps, mut events) = session(0.3, 40);
+        for e in &mut events {
+            e.value = 1.0;
+        }
+        assert_eq!(fit_reaction_delay(&steps, &events, &Likes0, 2.0), None);
+    }
+}
