@@ -229,6 +229,18 @@ pub enum Event {
         /// Why: `episodes`, `minutes` or `experimenter`.
         reason: String,
     },
+    /// The participant's reaction delay, measured at the end of practice from when their
+    /// feedback agreed best with the domain oracle's verdicts. Conditions whose learner has
+    /// `credit.fit_to_teacher` credit a time window around it.
+    ReactionDelayFitted {
+        /// Seconds; `None` when practice gave too few feedback events to measure it (the
+        /// conditions then use their configured window).
+        delay: Option<f64>,
+        /// Correlation of feedback and verdicts at that delay.
+        correlation: Option<f64>,
+        /// Practice feedback events it was measured from.
+        events: usize,
+    },
     /// The session reached its end normally.
     SessionFinished,
     /// The experimenter aborted the session.

@@ -300,7 +300,19 @@ struct Training {
     experimenter_paused: bool,
     steps: u64,
     seed: u64,
+    /// What practice showed and heard, for the reaction-delay fit (practice only).
+    practice: Option<PracticeLog>,
 }
+
+/// Steps shown and feedback given in practice.
+#[derive(Default)]
+struct PracticeLog {
+    steps: Vec<tamer_teacher::ShownStep>,
+    events: Vec<FeedbackEvent>,
+}
+
+/// Longest reaction delay the practice fit considers, seconds.
+const MAX_FITTED_DELAY: f64 = 2.0;
 
 /// A participant's session: plain state; [`step`] advances it.
 pub struct Session {
@@ -321,6 +333,8 @@ pub struct Session {
     time_offset: f64,
     /// Steps kept for [`Session::take_shown_steps`], when watching.
     shown: Option<Vec<ShownStep>>,
+    /// The participant's reaction delay from practice ([`Event::ReactionDelayFitted`]).
+    reaction_delay: Option<f64>,
 }
 
 /// A training block's learner state recovered from the log (see [`Event::LearnerRestored`]).
@@ -557,6 +571,14 @@ impl Session {
                 torn_bytes,
             },
         )?;
+        session.reaction_delay = records
+            .iter()
+            .rev()
+            .find_map(|r| match r.event {
+                Event::ReactionDelayFitted { delay, .. } => Some(delay),
+                _ => None,
+            })
+            .flatten();
         let restore = match session.stages.get(next) {
             Some(Stage::Training(_)) => restore_point(&records, next),
             _ => None,
@@ -589,6 +611,7 @@ impl Session {
             ended: None,
             time_offset,
             shown: None,
+            reaction_delay: None,
         }
     }
 
@@ -680,10 +703,18 @@ impl Session {
         )?;
         if let Stage::Training(block) = stage {
             let c = block.condition();
-            let spec_learner = self.protocol.condition(c).map_or_else(
+            let mut spec_learner = self.protocol.condition(c).map_or_else(
                 || c.learner_preset(self.protocol.domain.kind()),
                 |s| s.learner_config(self.protocol.domain.kind()),
             );
+            if let (Block::Condition(_), true, Some(delay)) = (
+                block,
+                spec_learner.credit.fit_to_teacher,
+                self.reaction_delay,
+            ) {
+                spec_learner.credit = spec_learner.credit.fitted_to(delay);
+            }
+            let mut practice = matches!(block, Block::Practice(_)).then(PracticeLog::default);
             let seed = mix(&[self.protocol.seed, u64::from(self.number), index as u64]);
             let mut env = self.protocol.domain.make()?;
             let mut learner = Learner::new(spec_learner, env.spec(), seed)?;
@@ -697,6 +728,13 @@ impl Session {
                             observation,
                             action,
                         } => {
+                            if let Some(log) = practice.as_mut() {
+                                log.steps.push(tamer_teacher::ShownStep {
+                                    time: *time,
+                                    observation: observation.clone(),
+                                    action: *action,
+                                });
+                            }
                             let chosen = learner.act(observation)?;
                             mismatched += u64::from(chosen != *action);
                             learner.record_step(observation, *action, *time)?;
@@ -704,6 +742,9 @@ impl Session {
                             steps += 1;
                         }
                         LearnerInput::Feedback(event) => {
+                            if let Some(log) = practice.as_mut() {
+                                log.events.push(*event);
+                            }
                             learner.give_feedback(*event)?;
                             feedback += 1;
                         }
@@ -735,6 +776,7 @@ impl Session {
                 experimenter_paused: false,
                 steps,
                 seed,
+                practice,
             });
             self.advance(now)?;
         }
@@ -881,6 +923,13 @@ impl Session {
             let seed = mix(&[t.seed, u64::from(t.episode)]);
             t.env.reset(seed, None)?;
         }
+        if let Some(log) = t.practice.as_mut() {
+            log.steps.push(tamer_teacher::ShownStep {
+                time: at,
+                observation: obs.as_slice().to_vec(),
+                action,
+            });
+        }
         if let Some(shown) = self.shown.as_mut() {
             shown.push(ShownStep {
                 condition,
@@ -919,6 +968,9 @@ impl Session {
                 reason: reason.to_owned(),
             },
         )?;
+        if let Some(log) = &t.practice {
+            self.fit_reaction_delay(now, log)?;
+        }
         if let Block::Condition(condition) = t.block {
             let returns = self.evaluate(&t)?;
             let mean_return = returns.iter().sum::<f64>() / returns.len() as f64;
@@ -935,6 +987,42 @@ impl Session {
         self.log(now, Event::StageCompleted { stage })?;
         self.log.sync()?;
         self.enter(stage + 1, now)
+    }
+
+    /// Measures the participant's reaction delay from practice and logs it, when a
+    /// condition's learner is to be fitted to it.
+    fn fit_reaction_delay(&mut self, now: f64, log: &PracticeLog) -> Result<(), StudyError> {
+        let kind = self.protocol.domain.kind();
+        let wanted = self.order.iter().any(|&c| {
+            self.protocol
+                .condition(c)
+                .map_or_else(|| c.learner_preset(kind), |s| s.learner_config(kind))
+                .credit
+                .fit_to_teacher
+        });
+        if !wanted {
+            return Ok(());
+        }
+        let oracle = tamer_teacher::simulation::oracle_for(kind).map_err(|e| StudyError::Io {
+            path: self.log.path().to_path_buf(),
+            source: std::io::Error::other(format!("building the {} oracle: {e}", kind.id())),
+        })?;
+        let fit = tamer_teacher::fit_reaction_delay(
+            &log.steps,
+            &log.events,
+            oracle.as_ref(),
+            MAX_FITTED_DELAY,
+        );
+        self.reaction_delay = fit.as_ref().map(|f| f.delay);
+        self.log(
+            now,
+            Event::ReactionDelayFitted {
+                delay: self.reaction_delay,
+                correlation: fit.as_ref().map(|f| f.correlation),
+                events: log.events.len(),
+            },
+        )
+        .map(drop)
     }
 
     /// The paper's agent score: greedy episodes on fresh environments, their returns.
@@ -967,7 +1055,11 @@ impl Session {
         transcript: Option<String>,
     ) -> Result<(), StudyError> {
         let t = self.training.as_mut().expect("training");
-        let report = t.learner.give_feedback(FeedbackEvent { value, time })?;
+        let event = FeedbackEvent { value, time };
+        let report = t.learner.give_feedback(event)?;
+        if let Some(log) = t.practice.as_mut() {
+            log.events.push(event);
+        }
         let (condition, step) = (t.block.logged(), t.steps);
         self.log(
             now,
