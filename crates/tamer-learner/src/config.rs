@@ -201,7 +201,7 @@ impl Default for CreditConfig {
             min_delay: 0.2,
             max_delay: 4.0,
             fit_to_teacher: false,
-            fit_width: 0.3,
+            fit_width: 0.25,
         }
     }
 }
@@ -273,7 +273,7 @@ impl LearnerConfig {
     /// This preset adapted to teaching `env`.
     ///
     /// In both, credit is fitted to the teacher (`credit.fit_to_teacher`): once practice has
-    /// measured their reaction delay, a 0.3 s time window centred on it replaces the window
+    /// measured their reaction delay, a 0.25 s time window centred on it replaces the window
     /// below. The paper's ten pairs at 10 steps/s spread each verdict over a second, and even
     /// a teacher judging every step at once then solved MountainCar in 1 of 10 seeds, against
     /// 8 of 10 with one pair. With the simulated expert pressing keys the fitted window took
@@ -565,14 +565,14 @@ mod tests {
     #[test]
     fn a_fitted_window_is_centred_on_the_delay_and_cut_at_zero() {
         let credit = CreditConfig::default();
-        assert_eq!(credit.fit_width, 0.3);
+        assert_eq!(credit.fit_width, 0.25);
         let fitted = credit.fitted_to(0.5);
         assert_eq!(fitted.window, CreditWindow::Time);
-        assert_eq!((fitted.min_delay, fitted.max_delay), (0.35, 0.65));
+        assert_eq!((fitted.min_delay, fitted.max_delay), (0.375, 0.625));
         assert!(!fitted.fit_to_teacher, "a fitted window is final");
         let early = credit.fitted_to(0.1);
         assert_eq!(early.min_delay, 0.0);
-        assert!((early.max_delay - 0.25).abs() < 1e-12);
+        assert!((early.max_delay - 0.225).abs() < 1e-12);
         let mut config = LearnerConfig::nlp();
         config.credit = early;
         config.validate().unwrap();
