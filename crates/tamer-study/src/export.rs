@@ -6,7 +6,7 @@
 //! | file | one row per | columns |
 //! |---|---|---|
 //! | `participants.csv` | participant | participant, protocol, domain, number, order, then each score and category of the forms filled in outside a condition (demographics, NARS with `nars_total` = S1 + S2 + S3, Mini-IPIP, teaching experience; an ordered choice such as education gives its rank under its name and the choice under `<name>_label`) |
-//! | `sessions.csv` | session log | participant, protocol, protocol_file, domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes |
+//! | `sessions.csv` | session log | participant, protocol, protocol_file, domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes, reaction_delay (seconds, fitted in practice; empty when not measured) |
 //! | `conditions.csv` | participant x condition trained | participant, domain, condition, condition_position (1-based), episodes, training_seconds, end_reason, feedback_events, key_feedback, speech_feedback, agent_score |
 //! | `episodes.csv` | training episode | participant, domain, condition, condition_position, episode, episode_return, steps, training_seconds |
 //! | `evaluations.csv` | greedy evaluation run | participant, domain, condition, condition_position, run, episode_return |
@@ -165,6 +165,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             "session_seconds",
             "started_unix",
             "torn_bytes",
+            "reaction_delay",
         ],
     );
     let mut conditions = Table::new(
@@ -255,6 +256,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         let mut p = Participant::default();
         let (mut status, mut resumes, mut started) = ("incomplete", 0, 0.0);
         let mut file = String::new();
+        let mut reaction_delay = None;
         // Per condition: the steps shown (time, observation, action), for the oracle.
         let mut shown: BTreeMap<&str, Vec<ShownStep>> = BTreeMap::new();
         let mut counts: BTreeMap<&str, [u32; 3]> = BTreeMap::new();
@@ -280,6 +282,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     file = protocol_file.clone();
                 }
                 Event::SessionResumed { .. } => resumes += 1,
+                Event::ReactionDelayFitted { delay, .. } => reaction_delay = *delay,
                 Event::SessionFinished => status = "finished",
                 Event::SessionAborted => status = "aborted",
                 Event::ConsentDeclined => status = "consent_declined",
@@ -466,6 +469,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             num(records.last().map_or(0.0, |r| r.time)),
             num(started),
             contents.torn_tail.as_ref().map_or(0, Vec::len).to_string(),
+            opt(reaction_delay),
         ]);
         for c in p.order.clone() {
             let Some((n, seconds, reason)) = ended.get(c.id()) else {

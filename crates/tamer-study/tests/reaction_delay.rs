@@ -49,6 +49,12 @@ fn run(person: &str) -> (Option<f64>, Vec<usize>, Vec<usize>) {
     )
     .unwrap();
     let records = read_log(session.log_path()).unwrap().records;
+    let out = dir.path().join("csv");
+    tamer_study::export::export(dir.path(), &out).unwrap();
+    let sessions = std::fs::read_to_string(out.join("sessions.csv")).unwrap();
+    let (header, row) = sessions.split_once('\n').unwrap();
+    assert!(header.ends_with(",reaction_delay"), "{header}");
+    let exported = row.trim_end().rsplit(',').next().unwrap().to_owned();
     let mut delay = None;
     let (mut practice, mut condition) = (Vec::new(), Vec::new());
     for r in records {
@@ -65,6 +71,8 @@ fn run(person: &str) -> (Option<f64>, Vec<usize>, Vec<usize>) {
             _ => {}
         }
     }
+    let logged = delay.map(|d| d.to_string()).unwrap_or_default();
+    assert_eq!(exported, logged, "sessions.csv carries the fitted delay");
     (delay, practice, condition)
 }
 
