@@ -29,6 +29,10 @@ pub struct GuiArgs {
     /// Start this participant's session at once, without the start screen.
     #[arg(long)]
     participant: Option<String>,
+    /// With --participant: resume that participant's interrupted session (after a crash)
+    /// instead of starting a new one, as the start screen's "Resume session" does.
+    #[arg(long, requires = "participant")]
+    resume: bool,
     /// Press consent and continue automatically (demos and screenshots, never a study).
     #[arg(long)]
     auto_advance: bool,
@@ -75,6 +79,7 @@ impl Default for GuiArgs {
             no_microphone: false,
             no_speech: false,
             participant: None,
+            resume: false,
             auto_advance: false,
             training_only: false,
             run_seconds: None,
@@ -122,7 +127,7 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
         test_recording: args.test_recording.is_file().then_some(args.test_recording),
         microphone: !args.no_microphone && args.bench_frames.is_none(),
         speech: !args.no_speech && args.bench_frames.is_none(),
-        auto_start: participant,
+        auto_start: participant.map(|p| (p, args.resume)),
         auto_advance,
         screenshot: args.screenshot,
         run_seconds: args.run_seconds,

@@ -195,11 +195,12 @@ impl GuiApp {
         self.close_confirmed
     }
 
-    /// Starts a session for `participant` on the selected protocol at once (demos,
-    /// screenshots and the benchmark start without the start screen).
-    pub fn start_now(&mut self, participant: &str) {
+    /// Starts, or resumes, a session for `participant` on the selected protocol at once
+    /// (demos, screenshots, the benchmark, and `--resume` after a crash skip the start
+    /// screen).
+    pub fn start_now(&mut self, participant: &str, resume: bool) {
         self.participant = participant.to_owned();
-        self.start(false);
+        self.start(resume);
     }
 
     /// Whether the training screen is showing.
@@ -569,6 +570,12 @@ impl GuiApp {
                 (view.stage.0 + 1).min(view.stage.1),
                 view.stage.1
             ));
+            if let Some(delay) = view.reaction_delay {
+                ui.label(format!("Reaction delay (practice): {delay:.2} s"))
+                    .on_hover_text(
+                        "Feedback is credited to what was on screen around this long before it.",
+                    );
+            }
             ui.with_layout(Layout::right_to_left(Align::Center), |ui| {
                 if matches!(view.screen, ScreenView::Ended(_)) {
                     return;

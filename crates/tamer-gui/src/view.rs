@@ -63,6 +63,8 @@ pub struct SessionView {
     pub episodes: Option<(u32, Option<u32>)>,
     /// Seconds of training left.
     pub time_left: Option<f64>,
+    /// The reaction delay measured in practice.
+    pub reaction_delay: Option<f64>,
 }
 
 impl SessionView {
@@ -103,6 +105,7 @@ impl SessionView {
             last_utterance: view.last_utterance.map(|(t, s)| (t.to_owned(), s)),
             episodes: view.episodes,
             time_left: view.time_left,
+            reaction_delay: view.reaction_delay,
         }
     }
 }

@@ -53,8 +53,9 @@ pub struct WindowOptions {
     pub microphone: bool,
     /// Load the speech models.
     pub speech: bool,
-    /// Start this participant's session at once (demos, screenshots, benchmarks).
-    pub auto_start: Option<String>,
+    /// Start (false) or resume (true) this participant's session at once (demos,
+    /// screenshots, benchmarks, and resuming after a crash).
+    pub auto_start: Option<(String, bool)>,
     /// Press consent and continue automatically (demos, screenshots, benchmarks).
     pub auto_advance: bool,
     /// Save a screenshot here when `run_seconds` are up, then close.
@@ -278,8 +279,8 @@ impl Runner {
             worker,
         );
         app.auto_advance = o.auto_advance;
-        if let Some(participant) = &o.auto_start {
-            app.start_now(participant);
+        if let Some((participant, resume)) = &o.auto_start {
+            app.start_now(participant, *resume);
         }
         Ok(Gfx {
             window,

@@ -276,6 +276,9 @@ pub struct View<'a> {
     pub episodes: Option<(u32, Option<u32>)>,
     /// Seconds of training left, where the block has a time budget.
     pub time_left: Option<f64>,
+    /// The participant's reaction delay measured in practice, seconds (for the
+    /// experimenter: the conditions' fitted credit window is centred on it).
+    pub reaction_delay: Option<f64>,
 }
 
 /// Halts of the simulation while training.
@@ -1153,6 +1156,7 @@ impl Session {
             last_utterance: self.last_utterance.as_ref().map(|(s, v)| (s.as_str(), *v)),
             episodes,
             time_left,
+            reaction_delay: self.reaction_delay,
         }
     }
 }
