@@ -169,14 +169,63 @@ impl HNetwork {
     /// rather than taken from candle's autograd: autograd gives every intermediate node of a
     /// 3,520-row update a zeroed gradient buffer and an add, and its relu derivative three
     /// more element-wise passes, which together took most of an update's time.
+    ///
+    /// A batch of at least [`SPLIT_ROWS`] rows is cut in two halves, the second on a thread
+    /// of its own, and their gradients summed: 2.25 -> 1.66 ms for a full minibatch on two
+    /// cores. One split per pass costs two thread starts; letting the matrix library split
+    /// each product instead cost more in waits than it saved. The split does not depend on
+    /// the machine's cores, so the sums, and the training, come out the same everywhere.
     pub fn forward_backward(
         &self,
         x: &Tensor,
         output_gradient: impl FnOnce(&[f32]) -> (f64, Vec<f32>),
     ) -> Result<(f64, GradStore), LearnerError> {
+        let rows = x.dim(0)?;
+        let parts = if rows >= SPLIT_ROWS { 2 } else { 1 };
+        let bounds: Vec<(usize, usize)> = (0..parts)
+            .map(|p| (rows * p / parts, rows * (p + 1) / parts))
+            .collect();
+        let forwards = run_parts(&bounds, |&(from, to)| {
+            self.forward_part(&x.narrow(0, from, to - from)?)
+        })?;
+        let mut outputs = Vec::with_capacity(rows * self.num_actions);
+        for (_, output) in &forwards {
+            with_f32_slice(output, |o| outputs.extend_from_slice(o))?;
+        }
+        let (loss, gradient) = output_gradient(&outputs);
+        let per_part: Vec<(&[Tensor], &[f32])> = forwards
+            .iter()
+            .zip(&bounds)
+            .map(|((inputs, _), &(from, to))| {
+                let n = self.num_actions;
+                (inputs.as_slice(), &gradient[from * n..to * n])
+            })
+            .collect();
+        let backwards = run_parts(&per_part, |&(inputs, g)| self.backward_part(inputs, g))?;
+        let mut grads = GradStore::default();
+        let mut summed = backwards.into_iter();
+        let mut total = summed.next().expect("at least one part");
+        for part in summed {
+            for ((dw, db), (pw, pb)) in total.iter_mut().zip(part) {
+                *dw = (&*dw + pw)?;
+                for (a, b) in db.iter_mut().zip(pb) {
+                    *a += b;
+                }
+            }
+        }
+        for ((w, b), (dw, db)) in self.layers.iter().zip(total) {
+            let width = db.len();
+            grads.insert(w.as_tensor(), dw);
+            grads.insert(b.as_tensor(), Tensor::from_vec(db, width, x.device())?);
+        }
+        Ok((loss, grads))
+    }
+
+    /// The forward pass of some rows: each layer's input (kept for its weight gradient and
+    /// relu derivative) and the outputs.
+    fn forward_part(&self, x: &Tensor) -> Result<(Vec<Tensor>, Tensor), LearnerError> {
         let device = x.device();
         let last = self.layers.len() - 1;
-        // The input of each layer, kept for its weight gradient and relu derivative.
         let mut inputs = Vec::with_capacity(self.layers.len());
         let mut h = x.clone();
         for (i, (w, b)) in self.layers.iter().enumerate() {
@@ -198,10 +247,21 @@ impl HNetwork {
             inputs.push(h);
             h = Tensor::from_vec(activated, (rows, width), device)?;
         }
-        let (loss, mut gradient) = with_f32_slice(&h, output_gradient)?;
-        let mut grads = GradStore::default();
+        Ok((inputs, h))
+    }
+
+    /// The backward pass of some rows from dLoss/dOutput: (dW, db) per layer, first layer
+    /// first.
+    fn backward_part(
+        &self,
+        inputs: &[Tensor],
+        output_gradient: &[f32],
+    ) -> Result<Vec<(Tensor, Vec<f32>)>, LearnerError> {
+        let device = inputs[0].device();
+        let mut gradient = output_gradient.to_vec();
         let mut width = self.num_actions;
-        for (i, ((w, b), input)) in self.layers.iter().zip(&inputs).enumerate().rev() {
+        let mut grads = Vec::with_capacity(self.layers.len());
+        for (i, ((w, _), input)) in self.layers.iter().zip(inputs).enumerate().rev() {
             let mut bias_gradient = vec![0.0f32; width];
             for row in gradient.chunks_exact(width) {
                 for (sum, g) in bias_gradient.iter_mut().zip(row) {
@@ -210,11 +270,7 @@ impl HNetwork {
             }
             let rows = gradient.len() / width;
             let g = Tensor::from_vec(gradient, (rows, width), device)?;
-            grads.insert(w.as_tensor(), g.t()?.matmul(input)?);
-            grads.insert(
-                b.as_tensor(),
-                Tensor::from_vec(bias_gradient, width, device)?,
-            );
+            grads.push((g.t()?.matmul(input)?, bias_gradient));
             if i == 0 {
                 break;
             }
@@ -230,7 +286,8 @@ impl HNetwork {
                 })
             })??;
         }
-        Ok((loss, grads))
+        grads.reverse();
+        Ok(grads)
     }
 
     /// The number of actions (outputs).
@@ -270,6 +327,28 @@ impl FrozenNetwork {
     }
 }
 
+/// Batches of at least this many rows are split in two halves on two threads
+/// ([`HNetwork::forward_backward`]): a full minibatch (32 windows of 10 pairs, 11 rows
+/// each) is 3,520 rows; below about a thousand the thread starts cost more than they save.
+pub const SPLIT_ROWS: usize = 1024;
+
+/// Runs `f` on every item, the first on this thread and each other on a thread of its
+/// own; results in order.
+fn run_parts<T: Sync, R: Send>(
+    items: &[T],
+    f: impl Fn(&T) -> Result<R, LearnerError> + Sync,
+) -> Result<Vec<R>, LearnerError> {
+    let (first, rest) = items.split_first().expect("at least one part");
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = rest.iter().map(|item| scope.spawn(|| f(item))).collect();
+        let mut results = vec![f(first)?];
+        for h in handles {
+            results.push(h.join().expect("an update thread panicked")?);
+        }
+        Ok(results)
+    })
+}
+
 /// Runs `f` on a CPU f32 tensor's values in row-major order, without copying them when the
 /// tensor is contiguous.
 fn with_f32_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R, LearnerError> {
@@ -291,10 +370,16 @@ mod tests {
 
     #[test]
     fn hand_written_gradients_match_candles_autograd() {
-        // A 3 -> 8 -> 8 -> 4 network on 20 random rows; loss = sum_r c_r (y[r, a_r] - l_r)^2.
+        // 20 rows run in one part; 3,000 (about a full minibatch) in two halves on two
+        // threads.
+        gradients_match_autograd(20);
+        gradients_match_autograd(3000);
+    }
+
+    fn gradients_match_autograd(rows: usize) {
+        // A 3 -> 8 -> 8 -> 4 network on random rows; loss = sum_r c_r (y[r, a_r] - l_r)^2.
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let network = HNetwork::new(3, &[8, 8], 4, &mut rng).unwrap();
-        let rows = 20;
         let x: Vec<f32> = (0..rows * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
         let actions: Vec<u32> = (0..rows).map(|_| rng.random_range(0..4)).collect();
         let labels: Vec<f32> = (0..rows).map(|_| rng.random_range(-2.0..2.0)).collect();
@@ -347,7 +432,7 @@ mod tests {
             for (a, b) in ours.iter().zip(&theirs) {
                 assert!(
                     (a - b).abs() <= 1e-5 * scale.max(1.0),
-                    "parameter {i}: {a} vs {b}"
+                    "{rows} rows, parameter {i}: {a} vs {b}"
                 );
             }
         }
