@@ -9,7 +9,9 @@
 //!   more in waking and waiting for the other thread than it saves: a quarter of the
 //!   update's profile was futex waits and wake-ups. One thread took the update from 3.5 to
 //!   2.3 ms on a 2-core Xeon, and scoring a sentence with the sentiment encoder from 9.6 to
-//!   7.6-9.6 ms (`cargo bench -p tamer-learner`, `-p tamer-sentiment`).
+//!   7.6-9.6 ms (`cargo bench -p tamer-learner`, `-p tamer-sentiment`). The update now
+//!   splits a large batch itself, once per pass, into two halves on two threads (1.7 ms;
+//!   `HNetwork::forward_backward`).
 //! - glibc's malloc gives blocks above 128 KiB their own `mmap` and returns them on free, so
 //!   every activation of a 3,520-row minibatch (900 KB) was page-faulted in afresh and its
 //!   unmapping interrupted the other core: raising the thresholds keeps that memory in the

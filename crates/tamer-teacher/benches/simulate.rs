@@ -1,5 +1,6 @@
-//! One seed of `tamer-lab simulate` for MountainCar: 20 training episodes with the expert
-//! teacher (nlp learner, spoken feedback) plus 100 greedy evaluation episodes. The target
+//! One seed of `tamer-lab simulate` for MountainCar: 10 practice episodes (which fit the
+//! credit window to the teacher), 20 training episodes with the expert teacher (nlp
+//! learner, spoken feedback) plus 100 greedy evaluation episodes. The target
 //! is under 10 s per seed. Before timing, it prints each seed's outcome for 10 seeds.
 use criterion::{Criterion, criterion_group, criterion_main};
 use tamer_env::EnvKind;
@@ -14,7 +15,7 @@ fn bench(c: &mut Criterion) {
         learner: Condition::Nlp.learner_preset(EnvKind::MountainCar),
         person: PersonModel::expert(),
         modality: Modality::Speech,
-        practice_episodes: 3,
+        practice_episodes: 10,
         train_episodes: 20,
         eval_episodes: 100,
         curve_episodes: 0,

@@ -51,7 +51,7 @@ pub struct SimulationConfig {
     pub learner: LearnerConfig,
     pub person: PersonModel,
     pub modality: Modality,
-    /// Practice episodes before training, on a throw-away learner, from which the
+    /// Practice episodes before training, on a throw-away deep-tamer learner, from which the
     /// teacher's reaction delay is measured when the learner's credit is
     /// `fit_to_teacher` (otherwise none are run).
     pub practice_episodes: u32,
@@ -262,7 +262,9 @@ fn run_episode(
     Ok(total)
 }
 
-/// Practice on a throw-away learner, then the teacher's reaction delay from it.
+/// Practice on a throw-away learner, then the teacher's reaction delay from it. The
+/// learner is the deep-tamer preset, as in the shipped protocols' practice block (and
+/// cheap: no artificial states).
 fn practise(
     config: &SimulationConfig,
     env: &mut dyn Environment,
@@ -271,7 +273,8 @@ fn practise(
     oracle: &dyn Oracle,
     seed: u64,
 ) -> Result<Option<DelayFit>, SimulationError> {
-    let mut learner = Learner::new(config.learner.clone(), env.spec(), seed ^ 0x9EAC_71CE)?;
+    let preset = LearnerConfig::deep_tamer().for_env(config.env);
+    let mut learner = Learner::new(preset, env.spec(), seed ^ 0x9EAC_71CE)?;
     let mut log = PracticeLog::default();
     for episode in 0..config.practice_episodes {
         let reset_seed = seed * 100_000 + 50_000 + u64::from(episode);
