@@ -17,6 +17,8 @@
 //!   "order": {"policy": "latin-square"},// | {"policy": "seeded-random", "seed": 0}
 //!                                       // | {"policy": "fixed", "order": ["nlp", ...]}
 //!   "practice": {"iterations": 10, "unit": "episodes", "condition": "deep-tamer"},
+//!                                       // also measures the reaction delay that the
+//!                                       // presets' credit (`fit_to_teacher`) centres on
 //!   "training": {"episodes": 15, "minutes": 8.0},       // either or both; first reached ends
 //!   "evaluation": {"runs": 20},         // greedy episodes after each condition; mean return
 //!   "pauses": {"key_pause_seconds": 2.0},                // speech pauses: onset to scoring
