@@ -32,7 +32,7 @@
 //! }
 //! ```
 //! The paper leaves the training budget and the pause length open ("a few seconds"); the
-//! shipped protocols choose 15 episodes or 8 minutes (mountain car), 40 episodes or 8 minutes
+//! shipped protocols choose 15 episodes or 8 minutes (mountain car), 40 episodes or 9 minutes
 //! (reach) and 2 s.
 //!
 //! # Running a session
