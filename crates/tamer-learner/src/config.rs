@@ -277,8 +277,8 @@ impl LearnerConfig {
     /// below. The paper's ten pairs at 10 steps/s spread each verdict over a second, and even
     /// a teacher judging every step at once then solved MountainCar in 1 of 10 seeds, against
     /// 8 of 10 with one pair. With the simulated expert pressing keys the fitted window took
-    /// MountainCar from 11 to 19 of 30 seeds solved (`tamer-lab simulate --condition
-    /// deep-tamer --modality keys --seeds 30`).
+    /// MountainCar from 29 to 55 of 80 seeds solved (`tamer-lab simulate --condition
+    /// deep-tamer --modality keys --seeds 80`).
     ///
     /// MountainCar otherwise keeps the paper's settings, with 10% random moves in training
     /// (fewer seeds stuck at -200). The arm's moves change from one step to the next, where
