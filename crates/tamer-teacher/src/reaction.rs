@@ -8,6 +8,7 @@
 //! knowledge of the person.
 
 use crate::Oracle;
+use statrs::statistics::Statistics;
 use tamer_learner::FeedbackEvent;
 
 /// A step as the teacher saw it: shown from `time` until the next step's time.
@@ -94,19 +95,8 @@ pub fn fit_reaction_delay(
 
 /// Pearson correlation; 0 when either side is constant.
 fn correlation(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
-    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
-    for (a, b) in x.iter().zip(y) {
-        sxy += (a - mx) * (b - my);
-        sxx += (a - mx).powi(2);
-        syy += (b - my).powi(2);
-    }
-    if sxx == 0.0 || syy == 0.0 {
-        0.0
-    } else {
-        sxy / (sxx * syy).sqrt()
-    }
+    let r = x.covariance(y) / (x.std_dev() * y.std_dev());
+    if r.is_finite() { r } else { 0.0 }
 }
 
 #[cfg(test)]
