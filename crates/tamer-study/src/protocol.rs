@@ -293,6 +293,15 @@ impl Protocol {
         self.conditions.iter().find(|c| c.condition == condition)
     }
 
+    /// The learner `condition` trains on this protocol's domain: its spec's learner
+    /// section, or the condition's preset (also for a condition the protocol does not list,
+    /// such as the practice block's).
+    pub fn learner_for(&self, condition: Condition) -> LearnerConfig {
+        let env = self.domain.kind();
+        self.condition(condition)
+            .map_or_else(|| condition.learner_preset(env), |s| s.learner_config(env))
+    }
+
     /// Checks every value; the error names the first bad field and what is allowed.
     pub fn validate(&self) -> Result<(), StudyError> {
         let id_ok = !self.id.is_empty()

@@ -304,18 +304,8 @@ struct Training {
     steps: u64,
     seed: u64,
     /// What practice showed and heard, for the reaction-delay fit (practice only).
-    practice: Option<PracticeLog>,
+    practice: Option<tamer_teacher::PracticeLog>,
 }
-
-/// Steps shown and feedback given in practice.
-#[derive(Default)]
-struct PracticeLog {
-    steps: Vec<tamer_teacher::ShownStep>,
-    events: Vec<FeedbackEvent>,
-}
-
-/// Longest reaction delay the practice fit considers, seconds.
-const MAX_FITTED_DELAY: f64 = 2.0;
 
 /// A participant's session: plain state; [`step`] advances it.
 pub struct Session {
@@ -706,10 +696,7 @@ impl Session {
         )?;
         if let Stage::Training(block) = stage {
             let c = block.condition();
-            let mut spec_learner = self.protocol.condition(c).map_or_else(
-                || c.learner_preset(self.protocol.domain.kind()),
-                |s| s.learner_config(self.protocol.domain.kind()),
-            );
+            let mut spec_learner = self.protocol.learner_for(c);
             if let (Block::Condition(_), true, Some(delay)) = (
                 block,
                 spec_learner.credit.fit_to_teacher,
@@ -717,7 +704,8 @@ impl Session {
             ) {
                 spec_learner.credit = spec_learner.credit.fitted_to(delay);
             }
-            let mut practice = matches!(block, Block::Practice(_)).then(PracticeLog::default);
+            let mut practice =
+                matches!(block, Block::Practice(_)).then(tamer_teacher::PracticeLog::default);
             let seed = mix(&[self.protocol.seed, u64::from(self.number), index as u64]);
             let mut env = self.protocol.domain.make()?;
             let mut learner = Learner::new(spec_learner, env.spec(), seed)?;
@@ -732,11 +720,7 @@ impl Session {
                             action,
                         } => {
                             if let Some(log) = practice.as_mut() {
-                                log.steps.push(tamer_teacher::ShownStep {
-                                    time: *time,
-                                    observation: observation.clone(),
-                                    action: *action,
-                                });
+                                log.record_step(*time, observation, *action);
                             }
                             let chosen = learner.act(observation)?;
                             mismatched += u64::from(chosen != *action);
@@ -746,7 +730,7 @@ impl Session {
                         }
                         LearnerInput::Feedback(event) => {
                             if let Some(log) = practice.as_mut() {
-                                log.events.push(*event);
+                                log.record_feedback(*event);
                             }
                             learner.give_feedback(*event)?;
                             feedback += 1;
@@ -927,11 +911,7 @@ impl Session {
             t.env.reset(seed, None)?;
         }
         if let Some(log) = t.practice.as_mut() {
-            log.steps.push(tamer_teacher::ShownStep {
-                time: at,
-                observation: obs.as_slice().to_vec(),
-                action,
-            });
+            log.record_step(at, obs.as_slice(), action);
         }
         if let Some(shown) = self.shown.as_mut() {
             shown.push(ShownStep {
@@ -994,15 +974,16 @@ impl Session {
 
     /// Measures the participant's reaction delay from practice and logs it, when a
     /// condition's learner is to be fitted to it.
-    fn fit_reaction_delay(&mut self, now: f64, log: &PracticeLog) -> Result<(), StudyError> {
+    fn fit_reaction_delay(
+        &mut self,
+        now: f64,
+        log: &tamer_teacher::PracticeLog,
+    ) -> Result<(), StudyError> {
         let kind = self.protocol.domain.kind();
-        let wanted = self.order.iter().any(|&c| {
-            self.protocol
-                .condition(c)
-                .map_or_else(|| c.learner_preset(kind), |s| s.learner_config(kind))
-                .credit
-                .fit_to_teacher
-        });
+        let wanted = self
+            .order
+            .iter()
+            .any(|&c| self.protocol.learner_for(c).credit.fit_to_teacher);
         if !wanted {
             return Ok(());
         }
@@ -1010,19 +991,14 @@ impl Session {
             path: self.log.path().to_path_buf(),
             source: std::io::Error::other(format!("building the {} oracle: {e}", kind.id())),
         })?;
-        let fit = tamer_teacher::fit_reaction_delay(
-            &log.steps,
-            &log.events,
-            oracle.as_ref(),
-            MAX_FITTED_DELAY,
-        );
+        let fit = log.fit(oracle.as_ref());
         self.reaction_delay = fit.as_ref().map(|f| f.delay);
         self.log(
             now,
             Event::ReactionDelayFitted {
                 delay: self.reaction_delay,
                 correlation: fit.as_ref().map(|f| f.correlation),
-                events: log.events.len(),
+                events: log.feedback_events(),
             },
         )
         .map(drop)
@@ -1061,7 +1037,7 @@ impl Session {
         let event = FeedbackEvent { value, time };
         let report = t.learner.give_feedback(event)?;
         if let Some(log) = t.practice.as_mut() {
-            log.events.push(event);
+            log.record_feedback(event);
         }
         let (condition, step) = (t.block.logged(), t.steps);
         self.log(

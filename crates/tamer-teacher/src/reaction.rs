@@ -13,10 +13,44 @@ use tamer_learner::FeedbackEvent;
 
 /// A step as the teacher saw it: shown from `time` until the next step's time.
 #[derive(Clone, Debug, PartialEq)]
-pub struct ShownStep {
-    pub time: f64,
-    pub observation: Vec<f64>,
-    pub action: usize,
+struct ShownStep {
+    time: f64,
+    observation: Vec<f64>,
+    action: usize,
+}
+
+/// What a practice block showed and heard, in order: the input of the delay fit.
+#[derive(Clone, Debug, Default)]
+pub struct PracticeLog {
+    steps: Vec<ShownStep>,
+    events: Vec<FeedbackEvent>,
+}
+
+impl PracticeLog {
+    /// The agent took `action` in `observation`, shown from `time`.
+    pub fn record_step(&mut self, time: f64, observation: &[f64], action: usize) {
+        self.steps.push(ShownStep {
+            time,
+            observation: observation.to_vec(),
+            action,
+        });
+    }
+
+    /// The teacher gave `event`.
+    pub fn record_feedback(&mut self, event: FeedbackEvent) {
+        self.events.push(event);
+    }
+
+    /// Feedback events recorded.
+    pub fn feedback_events(&self) -> usize {
+        self.events.len()
+    }
+
+    /// The teacher's reaction delay, trying delays up to [`MAX_FITTED_DELAY`]; see
+    /// [`fit_reaction_delay`] for when there is none.
+    pub fn fit(&self, oracle: &dyn Oracle) -> Option<DelayFit> {
+        fit_reaction_delay(&self.steps, &self.events, oracle, MAX_FITTED_DELAY)
+    }
 }
 
 /// The measured delay and how sure it is.
@@ -37,10 +71,13 @@ const RESOLUTION: f64 = 0.01;
 /// Fewest events a fit is made from; below that the caller keeps its default window.
 pub const MIN_EVENTS: usize = 20;
 
+/// Longest reaction delay a practice fit considers, seconds.
+pub const MAX_FITTED_DELAY: f64 = 2.0;
+
 /// Fits the reaction delay, trying delays from 0 to `max_delay` seconds. `None` when there
 /// are fewer than [`MIN_EVENTS`] events after the first step, or the feedback agrees with
 /// the oracle at no delay (a correlation of at most 0).
-pub fn fit_reaction_delay(
+fn fit_reaction_delay(
     steps: &[ShownStep],
     events: &[FeedbackEvent],
     oracle: &dyn Oracle,

@@ -7,8 +7,7 @@
 
 use crate::{
     BankRatingScorer, DelayFit, MountainCarOracle, MountainCarOracleConfig, Oracle, PersonModel,
-    PhraseBank, ReachOracle, ShownStep, SimulatedTeacher, Teacher, VerbalTeacher,
-    fit_reaction_delay,
+    PhraseBank, PracticeLog, ReachOracle, SimulatedTeacher, Teacher, VerbalTeacher,
 };
 use std::sync::Arc;
 use std::time::Instant;
@@ -204,20 +203,10 @@ pub fn gripper_distance(obs: &[f64]) -> f64 {
         .sqrt()
 }
 
-/// Longest reaction delay a practice fit considers, seconds.
-const MAX_FITTED_DELAY: f64 = 2.0;
-
 /// The virtual clock and the feedback not yet due, shared by practice and training.
 struct Timeline {
     clock: f64,
     pending: Vec<FeedbackEvent>,
-}
-
-/// What practice records for the delay fit.
-#[derive(Default)]
-struct PracticeLog {
-    steps: Vec<ShownStep>,
-    events: Vec<FeedbackEvent>,
 }
 
 /// Runs one episode from `reset_seed` with the teacher watching; returns its return.
@@ -240,12 +229,10 @@ fn run_episode(
             .watch(&obs, action, timeline.clock)
             .map_err(SimulationError::Teacher)?;
         if let Some(log) = log.as_deref_mut() {
-            log.steps.push(ShownStep {
-                time: timeline.clock,
-                observation: obs.to_vec(),
-                action,
-            });
-            log.events.extend(feedback.iter().map(|f| f.event));
+            log.record_step(timeline.clock, &obs, action);
+            if let Some(f) = &feedback {
+                log.record_feedback(f.event);
+            }
         }
         timeline.pending.extend(feedback.map(|f| f.event));
         let step = env.step(action)?;
@@ -289,12 +276,7 @@ fn practise(
         )?;
     }
     timeline.pending.clear();
-    Ok(fit_reaction_delay(
-        &log.steps,
-        &log.events,
-        oracle,
-        MAX_FITTED_DELAY,
-    ))
+    Ok(log.fit(oracle))
 }
 
 /// Trains one learner with one teacher and evaluates it; `on_episode` is called after
