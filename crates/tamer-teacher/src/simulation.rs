@@ -210,7 +210,6 @@ struct Timeline {
 }
 
 /// Runs one episode from `reset_seed` with the teacher watching; returns its return.
-#[allow(clippy::too_many_arguments)]
 fn run_episode(
     config: &SimulationConfig,
     env: &mut dyn Environment,
