@@ -2,12 +2,14 @@
 //! pairs, k = 10 artificial states each: 3520 rows) and greedy action selection.
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use tamer_env::{Environment, MountainCar};
-use tamer_learner::{FeedbackEvent, Learner, LearnerConfig};
+use tamer_env::{EnvKind, Environment, MountainCar};
+use tamer_learner::{Condition, FeedbackEvent, Learner};
 
 fn filled_learner() -> Learner {
     let env = MountainCar::default();
-    let mut config = LearnerConfig::nlp();
+    // The nlp condition's MountainCar preset: until practice has fitted the window, its
+    // credit is the paper's ten pairs.
+    let mut config = Condition::Nlp.learner_preset(EnvKind::MountainCar);
     config.replay.update_on_feedback = false;
     let mut learner = Learner::new(config, env.spec(), 0).unwrap();
     for i in 0..400 {

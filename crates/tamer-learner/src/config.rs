@@ -25,6 +25,13 @@ pub struct LearnerConfig {
     /// Probability of a uniformly random action in [`crate::Learner::act`], for practice
     /// runs; 0 (the default) makes `act` greedy, as TAMER is.
     pub exploration_epsilon: f64,
+    /// Evaluation acts on a running average of H's weights, updated after every training
+    /// step as `avg <- tau * theta + (1 - tau) * avg` with this tau; 0 (the default)
+    /// evaluates H itself.
+    /// Training always acts on H, so the teacher judges the network they shape. Not in the
+    /// paper: H swings from episode to episode as new feedback lands, and the average keeps
+    /// the evaluated policy from being whichever swing the last update left.
+    pub evaluation_average_tau: f64,
 }
 
 /// The MLP from normalised observation to one predicted feedback per action.
@@ -267,6 +274,7 @@ impl LearnerConfig {
             noise: NoiseConfig::default(),
             target: TargetConfig::default(),
             exploration_epsilon: 0.0,
+            evaluation_average_tau: 0.0,
         }
     }
 
@@ -279,6 +287,12 @@ impl LearnerConfig {
     /// 8 of 10 with one pair. With the simulated expert pressing keys the fitted window took
     /// MountainCar from 29 to 55 of 80 seeds solved (`tamer-lab simulate --condition
     /// deep-tamer --modality keys --seeds 80`).
+    ///
+    /// In both, evaluation acts on a running average of H's weights
+    /// (`evaluation_average_tau` 0.03, about the last 30 updates): H swings from episode to
+    /// episode as feedback lands, and the policy left by the last update was a lottery.
+    /// With the expert pressing keys this took MountainCar from 107 to 117 of 160 seeds
+    /// solved (mean return -111.5 to -108.0), and the arm from 92% to 95% success.
     ///
     /// MountainCar otherwise keeps the paper's settings, with 10% random moves in training
     /// (fewer seeds stuck at -200). The arm's moves change from one step to the next, where
@@ -300,6 +314,7 @@ impl LearnerConfig {
     /// preset, not from this one: give the condition's whole learner section.
     pub fn for_env(mut self, env: EnvKind) -> Self {
         self.credit.fit_to_teacher = true;
+        self.evaluation_average_tau = 0.03;
         match env {
             EnvKind::MountainCar => {
                 self.exploration_epsilon = 0.1;
@@ -415,7 +430,8 @@ impl LearnerConfig {
             ));
         }
         positive("target.eps_decay", t.eps_decay)?;
-        unit_interval("exploration_epsilon", self.exploration_epsilon)
+        unit_interval("exploration_epsilon", self.exploration_epsilon)?;
+        unit_interval("evaluation_average_tau", self.evaluation_average_tau)
     }
 }
 
@@ -557,8 +573,10 @@ mod tests {
         let mut car = Condition::NlpPauses.learner_preset(mc);
         assert!(car.credit.fit_to_teacher);
         assert_eq!(car.exploration_epsilon, 0.1);
+        assert_eq!(car.evaluation_average_tau, 0.03);
         car.credit.fit_to_teacher = false;
         car.exploration_epsilon = 0.0;
+        car.evaluation_average_tau = 0.0;
         assert_eq!(car, nlp);
     }
 
@@ -590,6 +608,7 @@ mod tests {
         assert!(arm.credit.fit_to_teacher);
         back.credit = CreditConfig::default();
         back.exploration_epsilon = 0.0;
+        back.evaluation_average_tau = 0.0;
         back.network.inputs.clear();
         assert_eq!(back, LearnerConfig::nlp());
         let base = Condition::DeepTamer.learner_preset(EnvKind::Reach);
@@ -620,6 +639,10 @@ mod tests {
             (|c| c.noise.min_std_fraction = 2.0, "noise.min_std_fraction"),
             (|c| c.exploration_epsilon = 1.5, "exploration_epsilon"),
             (|c| c.credit.fit_width = 0.0, "credit.fit_width"),
+            (
+                |c| c.evaluation_average_tau = -0.5,
+                "evaluation_average_tau",
+            ),
         ];
         for (break_it, field) in cases {
             let mut config = LearnerConfig::nlp();

@@ -4,7 +4,8 @@
 //! record_step(obs, action, t)   the agent took `action` in `obs`, shown at time t
 //! give_feedback(event)          credit the recent pairs, store the window, update once
 //! on_env_step()                 every N environment steps, a minibatch from the buffer
-//! greedy_action(obs)            argmax_a H(obs, a)
+//! act(obs)                      the training move: argmax_a H(obs, a), or a random one
+//! greedy_action(obs)            the evaluated policy: argmax of H, or of its weight average
 //! ```
 //! Times are seconds on the caller's clock, so a virtual clock drives it in tests and
 //! simulations and the wall clock drives it in a study.
@@ -80,6 +81,8 @@ pub struct Learner {
     normaliser: Normaliser,
     network: HNetwork,
     target: Option<FrozenNetwork>,
+    /// The running average of H's weights that evaluation acts on (`evaluation_average_tau`).
+    average: Option<FrozenNetwork>,
     optimizer: AdamW,
     history: VecDeque<Experience>,
     buffer: VecDeque<FeedbackWindow>,
@@ -121,6 +124,11 @@ impl Learner {
         } else {
             None
         };
+        let average = if config.evaluation_average_tau > 0.0 {
+            Some(network.freeze()?)
+        } else {
+            None
+        };
         let optimizer = AdamW::new(
             network.vars(),
             ParamsAdamW {
@@ -141,6 +149,7 @@ impl Learner {
             std_floors,
             network,
             target,
+            average,
             optimizer,
             history: VecDeque::with_capacity(HISTORY_CAPACITY),
             buffer: VecDeque::new(),
@@ -333,35 +342,46 @@ impl Learner {
         }
     }
 
-    /// Predicted feedback H(obs, a) for every action.
+    /// Predicted feedback H(obs, a) for every action, from the network being trained.
     pub fn predict(&self, obs: &[f64]) -> Result<Vec<f64>, LearnerError> {
+        let x = self.normalised(obs)?;
+        let h = self.network.predict_one(&x)?;
+        Ok(h.into_iter().map(f64::from).collect())
+    }
+
+    /// The trained policy's action, for evaluation runs: argmax over the predicted
+    /// feedback of the weight average when `evaluation_average_tau` is set, else of H
+    /// itself. Ties go to the lowest action index.
+    pub fn greedy_action(&self, obs: &[f64]) -> Result<usize, LearnerError> {
+        let x = self.normalised(obs)?;
+        let h = match &self.average {
+            Some(average) => average
+                .forward(&self.network.batch(&x)?)?
+                .squeeze(0)?
+                .to_vec1()?,
+            None => self.network.predict_one(&x)?,
+        };
+        Ok(argmax(&h))
+    }
+
+    /// The training move: argmax_a H(obs, a) of the network being trained, so the teacher
+    /// always judges the network their feedback shapes; with probability
+    /// `exploration_epsilon` a uniformly random action instead.
+    pub fn act(&mut self, obs: &[f64]) -> Result<usize, LearnerError> {
+        let x = self.normalised(obs)?;
+        let eps = self.config.exploration_epsilon;
+        if eps > 0.0 && self.rng.random::<f64>() < eps {
+            return Ok(self.rng.random_range(0..self.network.num_actions()));
+        }
+        Ok(argmax(&self.network.predict_one(&x)?))
+    }
+
+    /// A checked observation, normalised as the network's input.
+    fn normalised(&self, obs: &[f64]) -> Result<Vec<f32>, LearnerError> {
         self.check_observation(obs)?;
         let mut x = Vec::with_capacity(obs.len());
         self.normaliser.push(obs, &mut x);
-        Ok(self
-            .network
-            .predict_one(&x)?
-            .into_iter()
-            .map(f64::from)
-            .collect())
-    }
-
-    /// argmax_a H(obs, a); ties go to the lowest action index.
-    pub fn greedy_action(&self, obs: &[f64]) -> Result<usize, LearnerError> {
-        let h = self.predict(obs)?;
-        Ok(h.iter()
-            .enumerate()
-            .fold(0, |best, (i, &v)| if v > h[best] { i } else { best }))
-    }
-
-    /// The greedy action, or with probability `exploration_epsilon` a uniformly random one.
-    pub fn act(&mut self, obs: &[f64]) -> Result<usize, LearnerError> {
-        let eps = self.config.exploration_epsilon;
-        if eps > 0.0 && self.rng.random::<f64>() < eps {
-            self.check_observation(obs)?;
-            return Ok(self.rng.random_range(0..self.network.num_actions()));
-        }
-        self.greedy_action(obs)
+        Ok(x)
     }
 
     /// One Adam step on Eq. 3 + 4 summed over the windows' credited pairs, divided by the
@@ -375,6 +395,9 @@ impl Learner {
             .forward_backward(&inputs, |outputs| rows.loss_and_gradient(outputs, actions))?;
         self.optimizer.step(&grads)?;
         self.training_steps += 1;
+        if let Some(average) = self.average.as_mut() {
+            average.follow(&self.network, self.config.evaluation_average_tau)?;
+        }
         let t = &self.config.target;
         if let Some(target) = self.target.as_mut() {
             match t.update {
@@ -479,6 +502,14 @@ impl Learner {
 
 /// The indices of the observation dimensions named in `network.inputs` (all of them when
 /// it is empty); an unknown or repeated name is an error that lists the valid ones.
+/// The index of the largest value; ties go to the lowest index.
+fn argmax(values: &[f32]) -> usize {
+    values
+        .iter()
+        .enumerate()
+        .fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
+}
+
 fn network_inputs(names: &[String], spec: &EnvSpec) -> Result<Vec<usize>, LearnerError> {
     if names.is_empty() {
         return Ok((0..spec.observation_dim()).collect());
@@ -726,6 +757,49 @@ mod tests {
         let learner = tiny(LearnerConfig::deep_tamer());
         // x = 0.5: H = (1.5, -0.5) -> 0; x = -0.5: H = (-0.5, 0.5) -> 1.
         assert_eq!(learner.greedy_action(&[0.5]).unwrap(), 0);
+        assert_eq!(learner.greedy_action(&[-0.5]).unwrap(), 1);
+    }
+
+    #[test]
+    fn evaluation_acts_on_the_weight_average_and_training_on_h() {
+        let punish_action_1 = |learner: &mut Learner| {
+            learner
+                .give_feedback(FeedbackEvent {
+                    value: -2.0,
+                    time: 0.0,
+                })
+                .unwrap();
+        };
+        let average_at = |l: &Learner, x: f32| -> Vec<f32> {
+            let input = l.network.batch(&[x]).unwrap();
+            let out = l.average.as_ref().unwrap().forward(&input).unwrap();
+            out.squeeze(0).unwrap().to_vec1().unwrap()
+        };
+        // The tiny network is linear in its weights, so after one update the half-and-half
+        // average predicts the mean of H before and after it.
+        let mut config = LearnerConfig::deep_tamer();
+        config.evaluation_average_tau = 0.5;
+        let mut learner = tiny(config.clone());
+        learner.record_step(&[-0.5], 1, 0.0).unwrap();
+        let before = learner.predict(&[-0.5]).unwrap();
+        punish_action_1(&mut learner);
+        let after = learner.predict(&[-0.5]).unwrap();
+        let average = average_at(&learner, -0.5);
+        for a in 0..2 {
+            let mean = (before[a] + after[a]) / 2.0;
+            assert!((f64::from(average[a]) - mean).abs() < 1e-6, "{average:?}");
+        }
+
+        // At x = -0.5, H = (-0.5, 0.5) picks action 1. Punishing it until H picks 0 leaves
+        // an average that barely moves (tau = 1e-6) still on 1.
+        config.evaluation_average_tau = 1e-6;
+        config.network.learning_rate = 0.05;
+        let mut learner = tiny(config);
+        learner.record_step(&[-0.5], 1, 0.0).unwrap();
+        for _ in 0..100 {
+            punish_action_1(&mut learner);
+        }
+        assert_eq!(learner.act(&[-0.5]).unwrap(), 0);
         assert_eq!(learner.greedy_action(&[-0.5]).unwrap(), 1);
     }
 
