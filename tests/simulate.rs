@@ -60,6 +60,48 @@ fn an_expert_taught_learner_beats_the_untrained_one_on_mountain_car() {
 }
 
 #[test]
+fn a_pause_condition_halts_the_agent_after_each_key_press() {
+    let run = |condition: &str| {
+        let out = simulate(&[
+            "--condition",
+            condition,
+            "--modality",
+            "keys",
+            "--seeds",
+            "1",
+            "--practice-episodes",
+            "0",
+            "--train-episodes",
+            "2",
+            "--eval-episodes",
+            "1",
+            "--curve-episodes",
+            "0",
+            "--key-pause-seconds",
+            "2",
+        ]);
+        let seed = &out["per_seed"][0];
+        (
+            seed["training_seconds"].as_f64().unwrap(),
+            seed["feedback_events"].as_f64().unwrap(),
+        )
+    };
+    let (plain, _) = run("deep-tamer");
+    let (paused, events) = run("deep-tamer-pauses");
+    // Without pauses: at most 2 episodes of 200 steps at 0.1 s, plus 0.1 s after each.
+    assert!(plain <= 40.2 + 1e-9, "plain training took {plain} s");
+    // Each press halts the agent until 2 s after it, from the first step boundary after
+    // the press: at least 1.9 s. Presses for the steps shown in the reaction time before
+    // a halt (at most five at the expert's 0.25 +- 0.05 s) land in the same halt, so each
+    // press adds at least 1.9 / 5 = 0.38 s.
+    assert!(events >= 50.0, "{events} feedback events");
+    assert!(
+        paused >= plain + 0.38 * events,
+        "paused {paused} s, plain {plain} s, {events} events"
+    );
+}
+
+#[test]
 fn an_expert_teaches_the_arm_to_reach_the_goal() {
     let common = [
         "--env",

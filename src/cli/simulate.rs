@@ -11,7 +11,7 @@ use std::sync::Arc;
 use tamer_env::EnvKind;
 use tamer_learner::{Condition, LearnerConfig};
 use tamer_teacher::simulation::{
-    Modality, SeedResult, SimulationConfig, oracle_for, run_seed, teaching_step_seconds,
+    Modality, Pauses, SeedResult, SimulationConfig, oracle_for, run_seed, teaching_step_seconds,
 };
 use tamer_teacher::{Oracle, PersonModel};
 
@@ -20,8 +20,9 @@ pub struct SimulateArgs {
     /// Environment: mountain-car or reach.
     #[arg(long, default_value = "mountain-car")]
     env: EnvKind,
-    /// Study condition, which picks the learner preset: deep-tamer, deep-tamer-pauses,
-    /// nlp, nlp-pauses.
+    /// Study condition, which picks the learner preset and whether the agent halts for
+    /// feedback: deep-tamer, deep-tamer-pauses (halts after each key press), nlp,
+    /// nlp-pauses (halts while the teacher speaks).
     #[arg(long, default_value = "nlp")]
     condition: Condition,
     /// Simulated teacher: the preset expert or novice, or a JSON file of person knobs.
@@ -50,6 +51,10 @@ pub struct SimulateArgs {
     /// The first seed.
     #[arg(long, default_value_t = 0)]
     first_seed: u64,
+    /// Seconds the agent halts after a key press in the pause conditions (the shipped
+    /// protocols' `pauses.key_pause_seconds`).
+    #[arg(long, default_value_t = 2.0)]
+    key_pause_seconds: f64,
     /// Virtual seconds per environment step (default: the pace the shipped protocol
     /// shows the environment at, 0.1 for MountainCar and 0.25 for the arm).
     #[arg(long)]
@@ -100,6 +105,8 @@ struct SeedSummary {
     credit_window: Option<[f64; 2]>,
     feedback_events: u64,
     training_steps: u64,
+    /// Virtual seconds of training, halts included.
+    training_seconds: f64,
     eval_mean_return: f64,
     eval_std_return: f64,
     agent_score: f64,
@@ -137,6 +144,12 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if !(step_seconds.is_finite() && step_seconds > 0.0) {
         bail!("--step-seconds must be a positive number of seconds");
     }
+    if !(args.key_pause_seconds.is_finite() && args.key_pause_seconds >= 0.0) {
+        bail!("--key-pause-seconds must be a number of seconds >= 0");
+    }
+    let pauses = args.condition.pauses().then_some(Pauses {
+        key_pause_seconds: args.key_pause_seconds,
+    });
     let modality = match args.modality.as_str() {
         "auto" if args.condition.spoken() => Modality::Speech,
         "auto" | "keys" => Modality::Keys,
@@ -194,6 +207,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             curve_episodes: args.curve_episodes,
             step_seconds,
             seconds_per_word: 0.35,
+            pauses,
         };
         bar.set_message(format!("{variant}, {teacher}"));
         let mut seeds = Vec::new();
@@ -273,6 +287,7 @@ fn summarise(variant: String, teacher: String, seeds: Vec<SeedResult>) -> GroupR
                 credit_window: s.credit_window,
                 feedback_events: s.feedback_events,
                 training_steps: s.training_steps,
+                training_seconds: s.training_seconds,
                 eval_mean_return: s.eval.mean_return,
                 eval_std_return: s.eval.std_return,
                 agent_score: s.eval.agent_score,
@@ -293,15 +308,16 @@ fn print_text(args: &SimulateArgs, modality: Modality, results: &[GroupResult]) 
         let g = &results[0];
         println!("condition {}, teacher {}", g.variant, g.teacher);
         println!(
-            "seed  credit window s  feedback  eval mean +- sd    agent score  success  solved  wall s"
+            "seed  credit window s  feedback  train min  eval mean +- sd    agent score  success  solved  wall s"
         );
         for s in &g.per_seed {
             println!(
-                "{:>4}  {:>15}  {:>8}  {:>8.1} +- {:<6.1}  {:>11.1}  {:>7}  {:>6}  {:>6.2}",
+                "{:>4}  {:>15}  {:>8}  {:>9.1}  {:>8.1} +- {:<6.1}  {:>11.1}  {:>7}  {:>6}  {:>6.2}",
                 s.seed,
                 s.credit_window
                     .map_or("pairs".into(), |[lo, hi]| format!("{lo:.2}-{hi:.2}")),
                 s.feedback_events,
+                s.training_seconds / 60.0,
                 s.eval_mean_return,
                 s.eval_std_return,
                 s.agent_score,

@@ -21,6 +21,7 @@ fn bench(c: &mut Criterion) {
         curve_episodes: 0,
         step_seconds: 0.1,
         seconds_per_word: 0.35,
+        pauses: None,
     };
     let mut solved = 0;
     for seed in 0..10 {

@@ -4,6 +4,12 @@
 //! at the clock's time, the environment steps, the clock advances by `step_seconds`, the
 //! feedback whose (delayed) time has come is delivered, and the learner counts the step
 //! for its replay schedule. Nothing waits on the wall clock, so it runs at full speed.
+//!
+//! In the pause conditions the agent halts as the study engine halts it: from a key press
+//! for `key_pause_seconds`, and from a speech onset until the utterance ends. A halt
+//! starts when its feedback is delivered, at the first step boundary after the key press
+//! or onset (the steps already taken stand, as in the study), and no steps, feedback on
+//! new steps or replay happen inside it.
 
 use crate::{
     BankRatingScorer, DelayFit, MountainCarOracle, MountainCarOracleConfig, Oracle, PersonModel,
@@ -65,6 +71,18 @@ pub struct SimulationConfig {
     pub step_seconds: f64,
     /// Seconds per spoken word for the speech modality.
     pub seconds_per_word: f64,
+    /// The pause conditions' halts in training (None: the agent never waits for the
+    /// teacher). Practice never halts, as the shipped protocols' practice block does not.
+    pub pauses: Option<Pauses>,
+}
+
+/// How the agent waits for its teacher in the pause conditions (the study protocol's
+/// `pauses` section).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pauses {
+    /// Seconds the agent halts after a key press (the shipped protocols: 2). After a
+    /// spoken phrase it halts until the phrase ends.
+    pub key_pause_seconds: f64,
 }
 
 /// One point of the learning curve, after a training episode.
@@ -101,6 +119,9 @@ pub struct SeedResult {
     pub credit_window: Option<[f64; 2]>,
     pub feedback_events: u64,
     pub training_steps: u64,
+    /// Seconds the training episodes took on the virtual clock, halts included: how long
+    /// the condition would keep a participant at the simulated pace.
+    pub training_seconds: f64,
     pub eval: Evaluation,
     /// MountainCar: mean return >= -110 over the evaluation; arm: success rate >= 90%.
     pub solved: bool,
@@ -206,7 +227,15 @@ pub fn gripper_distance(obs: &[f64]) -> f64 {
 /// The virtual clock and the feedback not yet due, shared by practice and training.
 struct Timeline {
     clock: f64,
-    pending: Vec<FeedbackEvent>,
+    pending: Vec<PendingFeedback>,
+    /// Halts for feedback (training in a pause condition).
+    pauses: Option<Pauses>,
+}
+
+/// Feedback on its way to the learner, with the end of the halt it causes.
+struct PendingFeedback {
+    event: FeedbackEvent,
+    halt_until: Option<f64>,
 }
 
 /// Runs one episode from `reset_seed` with the teacher watching; returns its return.
@@ -233,12 +262,23 @@ fn run_episode(
                 log.record_feedback(f.event);
             }
         }
-        timeline.pending.extend(feedback.map(|f| f.event));
+        timeline.pending.extend(feedback.map(|f| PendingFeedback {
+            halt_until: timeline.pauses.map(|p| match &f.utterance {
+                Some(u) => u.end,
+                None => f.event.time + p.key_pause_seconds,
+            }),
+            event: f.event,
+        }));
         let step = env.step(action)?;
         total += step.reward;
         timeline.clock += config.step_seconds;
-        deliver(learner, &mut timeline.pending, timeline.clock)?;
+        let mut halt_until = deliver(learner, &mut timeline.pending, timeline.clock)?;
         learner.on_env_step()?;
+        // Feedback on earlier steps may land inside a halt and lengthen it.
+        while halt_until > timeline.clock {
+            timeline.clock = halt_until;
+            halt_until = deliver(learner, &mut timeline.pending, timeline.clock)?;
+        }
         obs = step.observation;
         if step.done() {
             break;
@@ -294,6 +334,7 @@ pub fn run_seed(
     let mut timeline = Timeline {
         clock: 0.0,
         pending: Vec::new(),
+        pauses: None,
     };
     let mut learner_config = config.learner.clone();
     let fitted_delay = if learner_config.credit.fit_to_teacher && config.practice_episodes > 0 {
@@ -315,6 +356,8 @@ pub fn run_seed(
     let credit_window =
         (credit.window == CreditWindow::Time).then_some([credit.min_delay, credit.max_delay]);
     let mut learner = Learner::new(learner_config, env.spec(), seed)?;
+    timeline.pauses = config.pauses;
+    let training_started = timeline.clock;
     let mut curve = Vec::with_capacity(config.train_episodes as usize);
     for episode in 0..config.train_episodes {
         let train_return = run_episode(
@@ -345,6 +388,7 @@ pub fn run_seed(
         });
         on_episode();
     }
+    let training_seconds = timeline.clock - training_started;
     deliver(&mut learner, &mut timeline.pending, f64::INFINITY)?;
     let eval = evaluate(
         eval_env.as_mut(),
@@ -365,6 +409,7 @@ pub fn run_seed(
         credit_window,
         feedback_events: learner.feedback_events(),
         training_steps: learner.training_steps(),
+        training_seconds,
         eval,
         solved,
         wall_seconds: started.elapsed().as_secs_f64(),
@@ -372,16 +417,137 @@ pub fn run_seed(
     })
 }
 
-/// Gives the learner every pending event whose time has come, in time order.
+/// Gives the learner every pending event whose time has come, in time order; returns the
+/// latest end of the halts they cause (-inf: none).
 fn deliver(
     learner: &mut Learner,
-    pending: &mut Vec<FeedbackEvent>,
+    pending: &mut Vec<PendingFeedback>,
     now: f64,
-) -> Result<(), LearnerError> {
-    pending.sort_by(|a, b| a.time.total_cmp(&b.time));
-    let due = pending.partition_point(|e| e.time <= now);
-    for event in pending.drain(..due) {
-        learner.give_feedback(event)?;
+) -> Result<f64, LearnerError> {
+    pending.sort_by(|a, b| a.event.time.total_cmp(&b.event.time));
+    let due = pending.partition_point(|p| p.event.time <= now);
+    let mut halt_until = f64::NEG_INFINITY;
+    for p in pending.drain(..due) {
+        learner.give_feedback(p.event)?;
+        halt_until = halt_until.max(p.halt_until.unwrap_or(f64::NEG_INFINITY));
     }
-    Ok(())
+    Ok(halt_until)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{TeacherFeedback, Utterance};
+
+    /// Reacts to every tenth step it is shown, 0.05 s after it, with a key press or a
+    /// 0.7 s phrase; remembers when it was shown each step.
+    struct EveryTenthStep {
+        spoken: bool,
+        shown_at: Vec<f64>,
+    }
+
+    impl Teacher for EveryTenthStep {
+        fn watch(
+            &mut self,
+            _observation: &[f64],
+            _action: usize,
+            time: f64,
+        ) -> Result<Option<TeacherFeedback>, String> {
+            self.shown_at.push(time);
+            if !(self.shown_at.len() - 1).is_multiple_of(10) {
+                return Ok(None);
+            }
+            let onset = time + 0.05;
+            Ok(Some(TeacherFeedback {
+                event: FeedbackEvent {
+                    value: 1.0,
+                    time: onset,
+                },
+                oracle_value: 1.0,
+                utterance: self.spoken.then(|| Utterance {
+                    text: "good job".into(),
+                    onset,
+                    end: onset + 0.7,
+                }),
+            }))
+        }
+    }
+
+    /// One MountainCar episode at 10 steps/s; the times the teacher saw the steps at.
+    fn episode_times(pauses: Option<Pauses>, spoken: bool) -> Vec<f64> {
+        let config = SimulationConfig {
+            env: EnvKind::MountainCar,
+            learner: LearnerConfig::deep_tamer(),
+            person: PersonModel::expert(),
+            modality: Modality::Keys,
+            practice_episodes: 0,
+            train_episodes: 1,
+            eval_episodes: 1,
+            curve_episodes: 0,
+            step_seconds: 0.1,
+            seconds_per_word: 0.35,
+            pauses,
+        };
+        let mut env = make_env(EnvKind::MountainCar);
+        let mut learner = Learner::new(config.learner.clone(), env.spec(), 7).unwrap();
+        let mut teacher = EveryTenthStep {
+            spoken,
+            shown_at: Vec::new(),
+        };
+        let mut timeline = Timeline {
+            clock: 0.0,
+            pending: Vec::new(),
+            pauses,
+        };
+        run_episode(
+            &config,
+            env.as_mut(),
+            &mut learner,
+            &mut teacher,
+            &mut timeline,
+            3,
+            None,
+        )
+        .unwrap();
+        assert_eq!(
+            learner.feedback_events(),
+            teacher.shown_at.len().div_ceil(10) as u64
+        );
+        teacher.shown_at
+    }
+
+    /// The gaps between consecutive steps shown, rounded to milliseconds.
+    fn gaps_ms(times: &[f64]) -> Vec<i64> {
+        times
+            .windows(2)
+            .map(|w| ((w[1] - w[0]) * 1000.0).round() as i64)
+            .collect()
+    }
+
+    #[test]
+    fn the_agent_halts_for_feedback_only_in_the_pause_conditions() {
+        let pauses = Some(Pauses {
+            key_pause_seconds: 2.0,
+        });
+        // No pauses: a step every 0.1 s. The untrained car never reaches the flag, so
+        // the episode is MountainCar's 200 steps.
+        let plain = gaps_ms(&episode_times(None, false));
+        assert_eq!(plain.len(), 199);
+        assert!(plain.iter().all(|&g| g == 100), "{plain:?}");
+        // Key pauses: the press 0.05 s after every tenth step halts the agent until 2 s
+        // after it, so the next step comes 2.05 s after the judged one.
+        let keys = gaps_ms(&episode_times(pauses, false));
+        let spoken = gaps_ms(&episode_times(pauses, true));
+        for (gaps, halted_gap) in [(keys, 2050), (spoken, 750)] {
+            assert_eq!(gaps.len(), 199);
+            for (i, g) in gaps.iter().enumerate() {
+                let expected = if i.is_multiple_of(10) {
+                    halted_gap
+                } else {
+                    100
+                };
+                assert_eq!(*g, expected, "gap after step {i}");
+            }
+        }
+    }
 }
