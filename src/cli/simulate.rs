@@ -63,7 +63,8 @@ pub struct SimulateArgs {
     #[arg(long)]
     learner: Option<PathBuf>,
     /// Run the ablation grid {baseline, +artificial states, +target network, both} x
-    /// {expert, novice} instead of one condition.
+    /// {expert, novice} instead of one condition's preset; a pause `--condition` makes the
+    /// agent halt for feedback in every variant.
     #[arg(long)]
     ablation: bool,
     /// Print one JSON object instead of text.
@@ -228,6 +229,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             serde_json::json!({
                 "env": args.env.id(),
                 "modality": modality,
+                "pauses": args.condition.pauses(),
                 "train_episodes": args.train_episodes,
                 "eval_episodes": args.eval_episodes,
                 "ablation": results,
@@ -301,8 +303,16 @@ fn summarise(variant: String, teacher: String, seeds: Vec<SeedResult>) -> GroupR
 
 fn print_text(args: &SimulateArgs, modality: Modality, results: &[GroupResult]) {
     println!(
-        "{} | {} training episodes | {} evaluation episodes | feedback by {:?}",
-        args.env, args.train_episodes, args.eval_episodes, modality
+        "{} | {} training episodes | {} evaluation episodes | feedback by {:?}{}",
+        args.env,
+        args.train_episodes,
+        args.eval_episodes,
+        modality,
+        if args.condition.pauses() {
+            " | the agent halts for feedback"
+        } else {
+            ""
+        }
     );
     if !args.ablation {
         let g = &results[0];
