@@ -292,7 +292,7 @@ impl LearnerConfig {
     /// (`evaluation_average_tau` 0.03, about the last 30 updates): H swings from episode to
     /// episode as feedback lands, and the policy left by the last update was a lottery.
     /// With the expert pressing keys this took MountainCar from 107 to 117 of 160 seeds
-    /// solved (mean return -111.5 to -108.0), and the arm from 92% to 95% success.
+    /// solved (mean return -111.0 to -107.9), and the arm from 92% to 95% success.
     ///
     /// MountainCar otherwise keeps the paper's settings, with 10% random moves in training
     /// (fewer seeds stuck at -200). The arm's moves change from one step to the next, where
