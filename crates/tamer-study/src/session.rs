@@ -19,6 +19,7 @@ use std::path::Path;
 use tamer_env::{Environment, Snapshot};
 use tamer_learner::{Condition, FeedbackEvent, Learner};
 use tamer_questionnaires::{Answers, Instrument, QuestionnaireError};
+use tamer_teacher::PracticeLog;
 
 /// What the speech pipeline reports about an utterance (the seam to tamer-speech).
 #[derive(Clone, Debug, PartialEq)]
@@ -304,7 +305,7 @@ struct Training {
     steps: u64,
     seed: u64,
     /// What practice showed and heard, for the reaction-delay fit (practice only).
-    practice: Option<tamer_teacher::PracticeLog>,
+    practice: Option<PracticeLog>,
 }
 
 /// A participant's session: plain state; [`step`] advances it.
@@ -704,8 +705,7 @@ impl Session {
             ) {
                 spec_learner.credit = spec_learner.credit.fitted_to(delay);
             }
-            let mut practice =
-                matches!(block, Block::Practice(_)).then(tamer_teacher::PracticeLog::default);
+            let mut practice = matches!(block, Block::Practice(_)).then(PracticeLog::default);
             let seed = mix(&[self.protocol.seed, u64::from(self.number), index as u64]);
             let mut env = self.protocol.domain.make()?;
             let mut learner = Learner::new(spec_learner, env.spec(), seed)?;
@@ -974,11 +974,7 @@ impl Session {
 
     /// Measures the participant's reaction delay from practice and logs it, when a
     /// condition's learner is to be fitted to it.
-    fn fit_reaction_delay(
-        &mut self,
-        now: f64,
-        log: &tamer_teacher::PracticeLog,
-    ) -> Result<(), StudyError> {
+    fn fit_reaction_delay(&mut self, now: f64, log: &PracticeLog) -> Result<(), StudyError> {
         let kind = self.protocol.domain.kind();
         let wanted = self
             .order

@@ -9,7 +9,7 @@ mod teacher;
 
 pub use oracle::{MountainCarOracle, MountainCarOracleConfig, Oracle, ReachOracle};
 pub use person::PersonModel;
-pub use reaction::{DelayFit, MAX_FITTED_DELAY, MIN_EVENTS, PracticeLog};
+pub use reaction::{DelayFit, MIN_EVENTS, PracticeLog};
 pub use teacher::{
     BankRatingScorer, Phrase, PhraseBank, SentimentScorer, SimulatedTeacher, Teacher,
     TeacherFeedback, Utterance, VerbalTeacher,

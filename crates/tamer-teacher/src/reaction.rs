@@ -46,10 +46,10 @@ impl PracticeLog {
         self.events.len()
     }
 
-    /// The teacher's reaction delay, trying delays up to [`MAX_FITTED_DELAY`]; see
-    /// [`fit_reaction_delay`] for when there is none.
+    /// The teacher's reaction delay, trying delays up to 2 s; see [`fit_reaction_delay`]
+    /// for when there is none.
     pub fn fit(&self, oracle: &dyn Oracle) -> Option<DelayFit> {
-        fit_reaction_delay(&self.steps, &self.events, oracle, MAX_FITTED_DELAY)
+        fit_reaction_delay(&self.steps, &self.events, oracle)
     }
 }
 
@@ -72,16 +72,15 @@ const RESOLUTION: f64 = 0.01;
 pub const MIN_EVENTS: usize = 20;
 
 /// Longest reaction delay a practice fit considers, seconds.
-pub const MAX_FITTED_DELAY: f64 = 2.0;
+const MAX_FITTED_DELAY: f64 = 2.0;
 
-/// Fits the reaction delay, trying delays from 0 to `max_delay` seconds. `None` when there
+/// Fits the reaction delay, trying delays from 0 to [`MAX_FITTED_DELAY`] seconds. `None` when there
 /// are fewer than [`MIN_EVENTS`] events after the first step, or the feedback agrees with
 /// the oracle at no delay (a correlation of at most 0).
 fn fit_reaction_delay(
     steps: &[ShownStep],
     events: &[FeedbackEvent],
     oracle: &dyn Oracle,
-    max_delay: f64,
 ) -> Option<DelayFit> {
     let first = steps.first()?.time;
     let events: Vec<&FeedbackEvent> = events.iter().filter(|e| e.time >= first).collect();
@@ -93,7 +92,7 @@ fn fit_reaction_delay(
         .map(|s| oracle.judge(&s.observation, s.action))
         .collect();
     let values: Vec<f64> = events.iter().map(|e| e.value).collect();
-    let candidates = (max_delay / RESOLUTION).floor() as usize + 1;
+    let candidates = (MAX_FITTED_DELAY / RESOLUTION).floor() as usize + 1;
     let agreement: Vec<f64> = (0..candidates)
         .map(|i| {
             let delay = i as f64 * RESOLUTION;
@@ -174,7 +173,7 @@ mod tests {
     fn the_delay_is_the_middle_of_the_judged_steps_display() {
         // Feedback 0.45 s after a step shown for 0.1 s: any lag in (0.35, 0.45] finds it.
         let (steps, events) = session(0.45, 40);
-        let fit = fit_reaction_delay(&steps, &events, &Likes0, 2.0).unwrap();
+        let fit = fit_reaction_delay(&steps, &events, &Likes0).unwrap();
         assert!((fit.delay - 0.4).abs() <= 0.011, "{fit:?}");
         assert!(fit.correlation > 0.99, "{fit:?}");
         assert_eq!(fit.events, 40);
@@ -183,11 +182,11 @@ mod tests {
     #[test]
     fn too_few_or_unrelated_events_give_no_fit() {
         let (steps, events) = session(0.3, MIN_EVENTS - 1);
-        assert_eq!(fit_reaction_delay(&steps, &events, &Likes0, 2.0), None);
+        assert_eq!(fit_reaction_delay(&steps, &events, &Likes0), None);
         let (steps, mut events) = session(0.3, 40);
         for e in &mut events {
             e.value = 1.0;
         }
-        assert_eq!(fit_reaction_delay(&steps, &events, &Likes0, 2.0), None);
+        assert_eq!(fit_reaction_delay(&steps, &events, &Likes0), None);
     }
 }
