@@ -110,6 +110,18 @@ impl CreditConfig {
 pub struct ReplayConfig {
     /// Train on each new feedback window as it arrives.
     pub update_on_feedback: bool,
+    /// Windows drawn from the buffer to join each new window in that update; 0 (the
+    /// default) trains on the new window alone, as Deep TAMER does.
+    ///
+    /// Adam's step does not shrink with the batch, so a lone window moves the network as
+    /// far as a whole minibatch, and a wrong-signed verdict flips the policy near its
+    /// state. With 31 the new window is one of 32, as in replay. Measured over 320 seeds of
+    /// `tamer-lab simulate --condition deep-tamer --modality keys` on MountainCar, that
+    /// takes the expert from 232 to 277 seeds solved (73% to 87%). It costs teachers whose
+    /// sparse feedback needs the agent to answer each verdict at once: the novice falls
+    /// from 31 to 19 of 160, the expert giving feedback on 8% of steps from 61 to 36 of
+    /// 160, and the arm from 94.5% to 91.6% success. The presets keep 0.
+    pub replayed_with_feedback: usize,
     /// A minibatch update from the buffer every this many environment steps (default 1:
     /// a person gives far fewer labels than the network can learn from, so every step
     /// revisits them).
@@ -217,6 +229,7 @@ impl Default for ReplayConfig {
     fn default() -> Self {
         Self {
             update_on_feedback: true,
+            replayed_with_feedback: 0,
             replay_every: 1,
             batch_size: 32,
             capacity: 10_000,

@@ -291,7 +291,10 @@ impl Learner {
         self.feedback_events += 1;
         if self.config.replay.update_on_feedback {
             report.epsilon = self.epsilon();
-            report.loss = Some(self.train(&[&window])?);
+            let mut replayed = self.sample_buffer(self.config.replay.replayed_with_feedback);
+            replayed.push(window.clone());
+            let loss = self.train(&replayed.iter().collect::<Vec<_>>())?;
+            report.loss = Some(loss);
             report.training_steps = self.training_steps;
         }
         if self.buffer.len() == self.config.replay.capacity {
@@ -318,19 +321,28 @@ impl Learner {
     /// replacement from the buffer (all of them while it holds fewer); `None` when the
     /// buffer is empty.
     pub fn replay(&mut self) -> Result<Option<UpdateReport>, LearnerError> {
-        let n = self.buffer.len();
-        if n == 0 {
+        if self.buffer.is_empty() {
             return Ok(None);
         }
-        let batch = self.config.replay.batch_size.min(n);
-        let picked = rand::seq::index::sample(&mut self.rng, n, batch);
-        let windows: Vec<FeedbackWindow> = picked.iter().map(|i| self.buffer[i].clone()).collect();
-        let refs: Vec<&FeedbackWindow> = windows.iter().collect();
+        let windows = self.sample_buffer(self.config.replay.batch_size);
         let eps = self.epsilon();
-        let loss = self.train(&refs)?;
+        let loss = self.train(&windows.iter().collect::<Vec<_>>())?;
         let mut report = self.report(0, Some(loss));
         report.epsilon = eps;
         Ok(Some(report))
+    }
+
+    /// `count` windows drawn uniformly without replacement from the buffer (all of them
+    /// while it holds fewer). Draws no random number when `count` is 0.
+    fn sample_buffer(&mut self, count: usize) -> Vec<FeedbackWindow> {
+        let n = self.buffer.len();
+        if count == 0 || n == 0 {
+            return Vec::new();
+        }
+        rand::seq::index::sample(&mut self.rng, n, count.min(n))
+            .iter()
+            .map(|i| self.buffer[i].clone())
+            .collect()
     }
 
     fn report(&self, credited_pairs: usize, loss: Option<f64>) -> UpdateReport {
@@ -500,8 +512,6 @@ impl Learner {
     }
 }
 
-/// The indices of the observation dimensions named in `network.inputs` (all of them when
-/// it is empty); an unknown or repeated name is an error that lists the valid ones.
 /// The index of the largest value; ties go to the lowest index.
 fn argmax(values: &[f32]) -> usize {
     values
@@ -510,6 +520,8 @@ fn argmax(values: &[f32]) -> usize {
         .fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
 }
 
+/// The indices of the observation dimensions named in `network.inputs` (all of them when
+/// it is empty); an unknown or repeated name is an error that lists the valid ones.
 fn network_inputs(names: &[String], spec: &EnvSpec) -> Result<Vec<usize>, LearnerError> {
     if names.is_empty() {
         return Ok((0..spec.observation_dim()).collect());
@@ -687,6 +699,35 @@ mod tests {
             .collect();
         assert_eq!(ran.iter().filter(|r| **r).count(), 2);
         assert!(ran[9] && ran[19]);
+    }
+
+    #[test]
+    fn the_feedback_update_can_replay_windows_with_the_new_one() {
+        // One credited pair per event and a negligible step size, so the network stays
+        // H(x, 0) = 2x + 0.5, H(x, 1) = -x and each reported loss is worked by hand.
+        let mut config = LearnerConfig::deep_tamer();
+        config.credit.steps = 1;
+        config.network.learning_rate = 1e-12;
+        for (replayed, expected) in [(0, 1.0), (1, 5.0)] {
+            config.replay.replayed_with_feedback = replayed;
+            let mut learner = tiny(config.clone());
+            // First event: H(0.25, 0) = 1 against h = -2, loss 9, trained alone either way.
+            learner.record_step(&[0.25], 0, 0.0).unwrap();
+            let first = learner.give_feedback(FeedbackEvent {
+                value: -2.0,
+                time: 0.05,
+            });
+            assert!((first.unwrap().loss.unwrap() - 9.0).abs() < 1e-5);
+            // Second: H(-0.5, 1) = 0.5 against h = 1.5, loss 1 alone; with the first window
+            // replayed beside it, the mean per window (9 + 1) / 2 = 5.
+            learner.record_step(&[-0.5], 1, 0.1).unwrap();
+            let second = learner.give_feedback(FeedbackEvent {
+                value: 1.5,
+                time: 0.15,
+            });
+            let loss = second.unwrap().loss.unwrap();
+            assert!((loss - expected).abs() < 1e-5, "{replayed}: {loss}");
+        }
     }
 
     #[test]
