@@ -130,6 +130,45 @@ fn an_expert_teaches_the_arm_to_reach_the_goal() {
 }
 
 #[test]
+fn the_printed_preset_edited_trains_as_a_learner_section() {
+    let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(["simulate", "--condition", "deep-tamer", "--print-learner"])
+        .output()
+        .expect("tamer-lab runs");
+    assert!(out.status.success());
+    let mut preset: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // The MountainCar deep-tamer preset: no artificial states, no target network, 10%
+    // random training moves, the weight average at 0.03, lone feedback updates.
+    assert_eq!(preset["noise"]["artificial_states"], 0);
+    assert_eq!(preset["target"]["enabled"], false);
+    assert_eq!(preset["exploration_epsilon"], 0.1);
+    assert_eq!(preset["evaluation_average_tau"], 0.03);
+    assert_eq!(preset["replay"]["replayed_with_feedback"], 0);
+
+    preset["replay"]["replayed_with_feedback"] = 31.into();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("learner.json");
+    std::fs::write(&path, preset.to_string()).unwrap();
+    let result = simulate(&[
+        "--condition",
+        "deep-tamer",
+        "--learner",
+        path.to_str().unwrap(),
+        "--seeds",
+        "1",
+        "--train-episodes",
+        "2",
+        "--eval-episodes",
+        "2",
+        "--curve-episodes",
+        "0",
+    ]);
+    // Two episodes of at most 200 steps at about 0.3 feedback per step.
+    let events = result["feedback_events"].as_f64().unwrap();
+    assert!((20.0..=150.0).contains(&events), "{events}");
+}
+
+#[test]
 fn bad_input_is_refused_with_a_message_naming_it() {
     let run = |args: &[&str]| {
         let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))

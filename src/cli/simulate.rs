@@ -67,6 +67,11 @@ pub struct SimulateArgs {
     /// agent halt for feedback in every variant.
     #[arg(long)]
     ablation: bool,
+    /// Print the learner section this run would train (the condition's preset for --env,
+    /// or --learner's) as JSON and exit: the whole section, to edit for --learner or a
+    /// protocol's `learner`.
+    #[arg(long)]
+    print_learner: bool,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -170,6 +175,10 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         }
         None => args.condition.learner_preset(args.env),
     };
+    if args.print_learner {
+        println!("{}", serde_json::to_string_pretty(&base_learner)?);
+        return Ok(());
+    }
     let groups: Vec<(String, LearnerConfig, String)> = if args.ablation {
         let mut g = Vec::new();
         for teacher in ["expert", "novice"] {
