@@ -291,9 +291,10 @@ impl Learner {
         self.feedback_events += 1;
         if self.config.replay.update_on_feedback {
             report.epsilon = self.epsilon();
-            let mut replayed = self.sample_buffer(self.config.replay.replayed_with_feedback);
-            replayed.push(window.clone());
-            let loss = self.train(&replayed.iter().collect::<Vec<_>>())?;
+            let replayed = self.sample_buffer(self.config.replay.replayed_with_feedback);
+            let mut batch: Vec<&FeedbackWindow> = replayed.iter().collect();
+            batch.push(&window);
+            let loss = self.train(&batch)?;
             report.loss = Some(loss);
             report.training_steps = self.training_steps;
         }
