@@ -181,6 +181,13 @@ fn bad_input_is_refused_with_a_message_naming_it() {
     };
     assert!(run(&["--teacher", "guru", "--seeds", "1"]).contains("unknown teacher 'guru'"));
     assert!(run(&["--condition", "tamer"]).contains("nlp-pauses"));
+    // The ablation trains its own grid of learners and teachers, so it refuses the
+    // options it would ignore.
+    let message = run(&["--ablation", "--teacher", "novice"]);
+    assert!(
+        message.contains("'--ablation' cannot be used with '--teacher"),
+        "{message}"
+    );
     let dir = std::env::temp_dir().join(format!("tamer-sim-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("learner.json");

@@ -64,8 +64,9 @@ pub struct SimulateArgs {
     learner: Option<PathBuf>,
     /// Run the ablation grid {baseline, +artificial states, +target network, both} x
     /// {expert, novice} instead of one condition's preset; a pause `--condition` makes the
-    /// agent halt for feedback in every variant.
-    #[arg(long)]
+    /// agent halt for feedback in every variant. It picks its own learners and teachers,
+    /// so it refuses --learner, --teacher and --print-learner.
+    #[arg(long, conflicts_with_all = ["learner", "print_learner", "teacher"])]
     ablation: bool,
     /// Print the learner section this run would train (the condition's preset for --env,
     /// or --learner's) as JSON and exit: the whole section, to edit for --learner or a
