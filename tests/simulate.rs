@@ -130,7 +130,7 @@ fn an_expert_teaches_the_arm_to_reach_the_goal() {
 }
 
 #[test]
-fn the_printed_preset_edited_trains_as_a_learner_section() {
+fn the_shipped_dense_keys_learner_is_the_printed_preset_with_31_replayed_and_trains() {
     let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
         .args(["simulate", "--condition", "deep-tamer", "--print-learner"])
         .output()
@@ -145,15 +145,21 @@ fn the_printed_preset_edited_trains_as_a_learner_section() {
     assert_eq!(preset["evaluation_average_tau"], 0.03);
     assert_eq!(preset["replay"]["replayed_with_feedback"], 0);
 
+    // The shipped file differs from the preset in that one field, so it cannot drift.
+    let shipped = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/study_protocols/learners/mountain_car_dense_keys.json"
+    );
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shipped).unwrap()).unwrap();
     preset["replay"]["replayed_with_feedback"] = 31.into();
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("learner.json");
-    std::fs::write(&path, preset.to_string()).unwrap();
+    assert_eq!(file, preset);
+
     let result = simulate(&[
         "--condition",
         "deep-tamer",
         "--learner",
-        path.to_str().unwrap(),
+        shipped,
         "--seeds",
         "1",
         "--train-episodes",

@@ -120,7 +120,9 @@ pub struct ReplayConfig {
     /// takes the expert from 232 to 277 seeds solved (73% to 87%). It costs teachers whose
     /// sparse feedback needs the agent to answer each verdict at once: the novice falls
     /// from 31 to 19 of 160, the expert giving feedback on 8% of steps from 61 to 36 of
-    /// 160, and the arm from 94.5% to 91.6% success. The presets keep 0.
+    /// 160, and the arm from 94.5% to 91.6% success. The presets keep 0;
+    /// `study_protocols/learners/mountain_car_dense_keys.json` is the MountainCar
+    /// deep-tamer preset with 31, for teachers who press keys often and accurately.
     pub replayed_with_feedback: usize,
     /// A minibatch update from the buffer every this many environment steps (default 1:
     /// a person gives far fewer labels than the network can learn from, so every step
