@@ -170,7 +170,10 @@ pub enum TargetUpdate {
     Copy,
 }
 
-/// Where the target network is evaluated for an artificial state's label.
+/// Where the target network is evaluated for an artificial state's label. The
+/// simulated expert speaking to the nlp preset solves 21 of MountainCar seeds 0-79 with
+/// either; the real state gives the better mean return (-129.7 against -134.2), so it is
+/// the default.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TargetLabelAt {
@@ -182,6 +185,11 @@ pub enum TargetLabelAt {
 }
 
 /// The target network (paper Section III-c, Eq. 2-4).
+///
+/// In the ablation it costs spoken MountainCar: the expert speaking solves 63 of 160
+/// seeds with artificial states alone and 44 with both. Once epsilon has decayed, each
+/// verdict's k artificial states are pulled towards the target's old prediction with k
+/// times the weight of the verdict itself. The nlp presets keep it, as the paper did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TargetConfig {
