@@ -28,6 +28,7 @@ usage() { die "usage: $0 start|stop|env DIR"; }
 
 (($# == 2)) || usage
 action="$1"
+if [ "$action" = stop ] && [ ! -d "$2" ]; then exit 0; fi
 mkdir -p "$2"
 dir="$(cd "$2" && pwd -P)"
 conf="$dir/etc/slurm.conf"

@@ -24,6 +24,9 @@ done
 command -v "$tamer_lab" >/dev/null ||
   die "tamer-lab binary '$tamer_lab' not found on $(hostname): set TAMER_LAB to a path every node sees"
 
-"$tamer_lab" simulate merge "$out" "$@" >"$out/$name.partial"
+if ! "$tamer_lab" simulate merge "$out" "$@" >"$out/$name.partial"; then
+  rm -f "$out/$name.partial"
+  die "tamer-lab simulate merge $out $* failed (its message is above)"
+fi
 mv -f "$out/$name.partial" "$out/$name"
 printf 'merge-job: wrote %s\n' "$out/$name"

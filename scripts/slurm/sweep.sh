@@ -105,7 +105,11 @@ fi
 
 rc=0
 "${merge[@]}" --wait "$here/merge-job.sh" "${merge_args[@]}" |
-  { merge_id="$(job_id)" && say "merge job $merge_id: waiting for the shards and the merge..."; cat >/dev/null; } ||
+  { if merge_id="$(job_id)"; then
+    say "merge job $merge_id: waiting for the shards and the merge..."
+  else
+    printf 'sweep: submitting the merge job failed; cancel the array with: scancel %s\n' "$array_id" >&2
+  fi; cat >/dev/null; } ||
   rc=$?
 if ((rc == 0)) && [ -s "$out/$name" ]; then
   say "result: $out/$name"
