@@ -26,7 +26,7 @@ pub use observation::{MAX_OBSERVATION_DIM, Observation};
 pub use reach::{
     JointAngles, PartShape, ReachArm, ReachConfig, ReachPart, ReachReward, ReachSnapshot,
 };
-pub use registry::{EnvKind, make_env};
+pub use registry::{Domain, EnvKind, make_env};
 pub use spec::{ActionSpec, EnvSpec, ObservationDim};
 
 /// What one call to [`Environment::step`] produced.

@@ -10,7 +10,8 @@ use crate::order::OrderPolicy;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use tamer_env::{EnvKind, Environment, MountainCar, MountainCarConfig, ReachArm, ReachConfig};
+pub use tamer_env::Domain;
+use tamer_env::EnvKind;
 use tamer_learner::{Condition, LearnerConfig};
 use tamer_questionnaires::Instrument;
 
@@ -53,43 +54,6 @@ pub struct Protocol {
     /// The file the protocol came from (set by the loader, not read from the file).
     #[serde(skip)]
     pub source: PathBuf,
-}
-
-/// The environment and its parameters; `params` is the environment's own config
-/// (every field optional, defaults are Gymnasium's / FetchReach's).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "env", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum Domain {
-    /// Gymnasium MountainCar-v0.
-    MountainCar {
-        /// The environment's parameters (episode length: `max_episode_steps`).
-        #[serde(default)]
-        params: MountainCarConfig,
-    },
-    /// The Fetch-Reach analogue.
-    Reach {
-        /// The environment's parameters (episode length: `max_episode_steps`).
-        #[serde(default)]
-        params: ReachConfig,
-    },
-}
-
-impl Domain {
-    /// Which environment this is.
-    pub fn kind(&self) -> EnvKind {
-        match self {
-            Domain::MountainCar { .. } => EnvKind::MountainCar,
-            Domain::Reach { .. } => EnvKind::Reach,
-        }
-    }
-
-    /// Builds the environment with the protocol's parameters.
-    pub fn make(&self) -> Result<Box<dyn Environment>, tamer_env::EnvError> {
-        Ok(match self {
-            Domain::MountainCar { params } => Box::new(MountainCar::new(params.clone())?),
-            Domain::Reach { params } => Box::new(ReachArm::new(params.clone())?),
-        })
-    }
 }
 
 /// One condition and the learner it trains.
@@ -178,6 +142,20 @@ pub enum MicrophoneMode {
     VoiceActivity,
     /// An utterance lasts while the push-to-talk key is held.
     PushToTalk,
+}
+
+impl MicrophoneMode {
+    /// How the capture pipeline cuts utterances in this mode.
+    pub fn segment_mode(self) -> tamer_audio::SegmentMode {
+        match self {
+            MicrophoneMode::VoiceActivity => {
+                tamer_audio::SegmentMode::Vad(tamer_audio::VadConfig::default())
+            }
+            MicrophoneMode::PushToTalk => {
+                tamer_audio::SegmentMode::PushToTalk(tamer_audio::PushToTalkConfig::default())
+            }
+        }
+    }
 }
 
 /// Questionnaires by instrument id (files in `dir`).
