@@ -1,16 +1,15 @@
 //! Simulated teachers: an oracle per environment, knobs that model people, a verbal
-//! teacher, and the loop that trains a learner with them on a virtual clock.
+//! teacher. The loop that trains a learner with them is `tamer-training`'s.
 
 mod oracle;
 mod person;
 mod reaction;
-pub mod simulation;
 mod teacher;
 
-pub use oracle::{MountainCarOracle, MountainCarOracleConfig, Oracle, ReachOracle};
+pub use oracle::{MountainCarOracle, MountainCarOracleConfig, Oracle, ReachOracle, oracle_for};
 pub use person::PersonModel;
 pub use reaction::{DelayFit, MIN_EVENTS, PracticeLog};
 pub use teacher::{
-    BankRatingScorer, Phrase, PhraseBank, SentimentScorer, SimulatedTeacher, Teacher,
+    BankRatingScorer, ClipFolder, Phrase, PhraseBank, SentimentScorer, SimulatedTeacher, Teacher,
     TeacherFeedback, Utterance, VerbalTeacher,
 };

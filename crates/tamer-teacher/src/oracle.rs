@@ -1,6 +1,7 @@
 //! Oracles: what an ideal teacher thinks of an action, on the paper's [-2, 2] scale.
 
-use tamer_env::MountainCarState;
+use std::sync::Arc;
+use tamer_env::{EnvKind, MountainCarState, ReachArm, ReachConfig};
 
 /// Judges one action in one observation: positive for good actions, negative for bad.
 pub trait Oracle: Send + Sync {
@@ -282,5 +283,21 @@ mod tests {
         let short = [0.3, 0.1, 0.2, 0.0, 0.0, 0.0, 0.3, 0.1, 0.22];
         assert_close(oracle.judge(&short, 4), 1.2);
         assert_close(oracle.judge(&short, 6), 2.0);
+    }
+}
+
+/// The oracle for an environment; build it once and share it (MountainCar's value
+/// iteration takes a second or two).
+pub fn oracle_for(env: EnvKind) -> Arc<dyn Oracle> {
+    match env {
+        EnvKind::MountainCar => {
+            Arc::new(MountainCarOracle::new(MountainCarOracleConfig::default()))
+        }
+        EnvKind::Reach => Arc::new(ReachOracle {
+            directions: (0..7)
+                .map(|a| ReachArm::action_direction(a).expect("the arm has 7 actions"))
+                .collect(),
+            step_size: ReachConfig::default().step_size,
+        }),
     }
 }

@@ -54,7 +54,7 @@ impl PracticeLog {
 }
 
 /// The measured delay and how sure it is.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DelayFit {
     /// Seconds from a step's display to the feedback about it: the middle of the run of
     /// delays around the best whose agreement is within 10% of it.

@@ -50,6 +50,18 @@ pub trait SentimentScorer {
     fn score(&mut self, text: &str) -> Result<f64, String>;
 }
 
+impl<T: SentimentScorer + ?Sized> SentimentScorer for Box<T> {
+    fn score(&mut self, text: &str) -> Result<f64, String> {
+        (**self).score(text)
+    }
+}
+
+impl<T: SentimentScorer + ?Sized> SentimentScorer for &mut T {
+    fn score(&mut self, text: &str) -> Result<f64, String> {
+        (**self).score(text)
+    }
+}
+
 /// A simulated person pressing feedback keys: the oracle's verdict passed through the
 /// [`PersonModel`]'s sparsity, delay, wrong signs and magnitude noise.
 pub struct SimulatedTeacher {
@@ -122,6 +134,16 @@ impl Teacher for SimulatedTeacher {
 #[derive(Clone, Debug, serde::Deserialize)]
 pub struct PhraseBank {
     phrases: Vec<Phrase>,
+    clips: Option<ClipFolder>,
+}
+
+/// Where a bank's recordings are, as `scripts/make-phrase-clips.sh` wrote them.
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct ClipFolder {
+    /// The folder, relative to the repository.
+    pub dir: String,
+    /// Seconds of silence before the speech in each clip.
+    pub speech_starts_at: f64,
 }
 
 /// One phrase of the bank.
@@ -130,6 +152,12 @@ pub struct Phrase {
     /// The rating it expresses, -2 ..= 2.
     pub rating: i8,
     pub text: String,
+    /// Its recording (a file in the bank's clip folder), if it has one.
+    #[serde(default)]
+    pub clip: Option<String>,
+    /// How long the recorded speech lasts, seconds (without the clip's padding).
+    #[serde(default)]
+    pub seconds: Option<f64>,
 }
 
 impl PhraseBank {
@@ -143,6 +171,8 @@ impl PhraseBank {
         #[derive(serde::Deserialize)]
         struct File {
             phrases: Vec<Phrase>,
+            #[serde(default)]
+            clips: Option<ClipFolder>,
         }
         let file: File = serde_json::from_str(text).map_err(|e| format!("phrase bank: {e}"))?;
         for rating in -2..=2 {
@@ -152,7 +182,18 @@ impl PhraseBank {
         }
         Ok(Self {
             phrases: file.phrases,
+            clips: file.clips,
         })
+    }
+
+    /// Where the bank's recordings are, if it has them.
+    pub fn clips(&self) -> Option<&ClipFolder> {
+        self.clips.as_ref()
+    }
+
+    /// Every phrase, in the bank's order.
+    pub fn phrases(&self) -> &[Phrase] {
+        &self.phrases
     }
 
     /// A random phrase meaning `rating`.
@@ -185,31 +226,40 @@ impl SentimentScorer for BankRatingScorer {
 }
 
 /// A simulated person who speaks: the same decisions as [`SimulatedTeacher`], voiced as a
-/// phrase for the rounded verdict, scored by a [`SentimentScorer`]. A person cannot start
-/// a phrase while still saying the last one, which makes spoken feedback sparser.
+/// phrase of the bank for the rounded verdict. Its [`TeacherFeedback`] carries the phrase
+/// and the rating it means; what the learner receives is whatever the speech path makes
+/// of the phrase. A person cannot start a phrase while still saying the last one, nor
+/// within `min_gap_seconds` of its end, which makes spoken feedback sparser.
 pub struct VerbalTeacher {
     inner: SimulatedTeacher,
     bank: PhraseBank,
-    scorer: Box<dyn SentimentScorer + Send>,
     seconds_per_word: f64,
+    min_gap_seconds: f64,
     speaking_until: f64,
 }
 
 impl VerbalTeacher {
-    /// A speaking teacher; `seconds_per_word` sets how long phrases take (about 0.35 s).
+    /// A speaking teacher. A phrase lasts as long as its recording, or `seconds_per_word`
+    /// per word (about 0.35 s) when it has none.
     pub fn new(
         inner: SimulatedTeacher,
         bank: PhraseBank,
-        scorer: Box<dyn SentimentScorer + Send>,
         seconds_per_word: f64,
+        min_gap_seconds: f64,
     ) -> Self {
         Self {
             inner,
             bank,
-            scorer,
             seconds_per_word,
+            min_gap_seconds,
             speaking_until: f64::NEG_INFINITY,
         }
+    }
+
+    /// The phrase really lasted until `end` (a recording's own length): the teacher
+    /// waits for that instead of its own estimate.
+    pub fn spoke_until(&mut self, end: f64) {
+        self.speaking_until = end + self.min_gap_seconds;
     }
 }
 
@@ -226,19 +276,18 @@ impl Teacher for VerbalTeacher {
         let Some(r) = self.inner.react(observation, action, time) else {
             return Ok(None);
         };
+        if r.time < self.speaking_until {
+            return Ok(None);
+        }
         let rating = r.value.round().clamp(-2.0, 2.0) as i8;
-        let text = self.bank.pick(rating, &mut self.inner.rng).text.clone();
+        let phrase = self.bank.pick(rating, &mut self.inner.rng);
+        let text = phrase.text.clone();
         let words = text.split_whitespace().count() as f64;
-        let end = r.time + words * self.seconds_per_word;
-        self.speaking_until = end;
-        let value = self
-            .scorer
-            .score(&text)
-            .map_err(|e| format!("scoring \"{text}\": {e}"))?
-            .clamp(-2.0, 2.0);
+        let end = r.time + phrase.seconds.unwrap_or(words * self.seconds_per_word);
+        self.spoke_until(end);
         Ok(Some(TeacherFeedback {
             event: FeedbackEvent {
-                value,
+                value: f64::from(rating),
                 time: r.time,
             },
             oracle_value: r.oracle_value,
@@ -294,31 +343,34 @@ mod tests {
     }
 
     #[test]
-    fn the_verbal_teacher_speaks_phrases_that_score_as_its_verdict_and_waits_to_finish() {
+    fn the_verbal_teacher_speaks_phrases_of_its_verdict_and_waits_to_finish() {
         let bank = PhraseBank::builtin();
         let mut person = PersonModel::expert();
         person.feedback_probability = 1.0;
         person.wrong_sign_probability = 0.0;
         person.magnitude_noise_sd = 0.0;
         let inner = SimulatedTeacher::new(Arc::new(Fixed), person, 5).unwrap();
-        let scorer = Box::new(BankRatingScorer(bank.clone()));
-        let mut teacher = VerbalTeacher::new(inner, bank, scorer, 0.35);
+        let mut teacher = VerbalTeacher::new(inner, bank.clone(), 0.35, 0.5);
         let mut spoken = Vec::new();
         for i in 0..100 {
             if let Some(f) = teacher.watch(&[0.0], 1, i as f64 * 0.1).unwrap() {
                 spoken.push(f);
             }
         }
-        // -1.5 rounds to -2: every phrase is a "very negative" one and scores -2.
-        assert!(spoken.iter().all(|f| f.event.value == -2.0));
-        // Phrases never overlap, so far fewer than 100 reactions come out.
-        assert!(spoken.len() < 60, "{}", spoken.len());
+        // -1.5 rounds to -2: every phrase is a "very negative" one of the bank.
+        for f in &spoken {
+            assert_eq!(f.event.value, -2.0);
+            let text = &f.utterance.as_ref().unwrap().text;
+            assert_eq!(bank.rating_of(text), Some(-2), "{text}");
+        }
+        // Phrases never overlap and keep the 0.5 s gap, so far fewer than 100 come out.
+        assert!(spoken.len() < 40, "{}", spoken.len());
         for pair in spoken.windows(2) {
             let (a, b) = (
                 pair[0].utterance.as_ref().unwrap(),
                 pair[1].utterance.as_ref().unwrap(),
             );
-            assert!(b.onset >= a.end - 1e-9);
+            assert!(b.onset >= a.end + 0.5 - 1e-9);
         }
     }
 
