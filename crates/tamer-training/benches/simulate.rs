@@ -1,43 +1,53 @@
-//! One seed of `tamer-lab simulate` for MountainCar: 10 practice episodes (which fit the
-//! credit window to the teacher), 20 training episodes with the expert teacher (nlp
-//! learner, spoken feedback) plus 100 greedy evaluation episodes. The target
-//! is under 10 s per seed. Before timing, it prints each seed's outcome for 10 seeds.
+//! One simulated MountainCar seed, as `tamer-lab simulate` runs it: 10 practice episodes
+//! (which fit the credit window to the teacher), 20 training episodes of the nlp condition
+//! with the expert speaking, 100 greedy evaluation episodes; the phrases scored by the
+//! installed sentiment model (`tamer-lab models install`), each distinct phrase once.
 use criterion::{Criterion, criterion_group, criterion_main};
+use std::collections::HashMap;
 use tamer_env::EnvKind;
 use tamer_learner::Condition;
-use tamer_teacher::PersonModel;
-use tamer_teacher::simulation::{Modality, SimulationConfig, oracle_for, run_seed};
+use tamer_models::ModelsDir;
+use tamer_teacher::{PersonModel, SentimentScorer, oracle_for};
+use tamer_training::simulation::{SimulationConfig, run_seed};
+use tamer_training::{ModelledSpeech, SpeechSeam, SpeechTiming};
+
+/// The sentiment model, remembering each phrase's score.
+struct Model(tamer_sentiment::SentimentScorer, HashMap<String, f64>);
+
+impl SentimentScorer for Model {
+    fn score(&mut self, text: &str) -> Result<f64, String> {
+        if let Some(&s) = self.1.get(text) {
+            return Ok(s);
+        }
+        let s = self.0.score(text).map_err(|e| e.to_string())?;
+        self.1.insert(text.to_owned(), s);
+        Ok(s)
+    }
+}
 
 fn bench(c: &mut Criterion) {
-    let oracle = oracle_for(EnvKind::MountainCar).unwrap();
-    let config = SimulationConfig {
-        env: EnvKind::MountainCar,
-        learner: Condition::Nlp.learner_preset(EnvKind::MountainCar),
-        person: PersonModel::expert(),
-        modality: Modality::Speech,
-        practice_episodes: 10,
-        train_episodes: 20,
-        eval_episodes: 100,
-        curve_episodes: 0,
-        step_seconds: 0.1,
-        seconds_per_word: 0.35,
-        pauses: None,
+    let oracle = oracle_for(EnvKind::MountainCar);
+    let config =
+        SimulationConfig::preset(EnvKind::MountainCar, Condition::Nlp, PersonModel::expert());
+    let models = ModelsDir::resolve(None);
+    let timing = SpeechTiming {
+        onset_report_seconds: 0.1,
+        close_seconds: 0.5,
+        scoring_seconds: 0.3,
     };
-    let mut solved = 0;
-    for seed in 0..10 {
-        let r = run_seed(&config, oracle.clone(), seed, &mut || {}).unwrap();
-        solved += usize::from(r.solved);
-        eprintln!(
-            "seed {seed}: eval mean {:.1} +- {:.1}, feedback events {}, solved {}, {:.2} s",
-            r.eval.mean_return, r.eval.std_return, r.feedback_events, r.solved, r.wall_seconds
-        );
-    }
-    eprintln!("solved {solved}/10");
+    let mut seam = || -> Result<Box<dyn SpeechSeam + Send>, String> {
+        let scorer = tamer_sentiment::SentimentScorer::installed(&models)
+            .map_err(|e| format!("{e} (run `tamer-lab models install`)"))?;
+        Ok(Box::new(ModelledSpeech::new(
+            Model(scorer, HashMap::new()),
+            timing,
+        )))
+    };
     let mut group = c.benchmark_group("simulate");
     group.sample_size(10);
     group.bench_function(
-        "mountain-car nlp expert: 20 train + 100 eval episodes",
-        |b| b.iter(|| run_seed(&config, oracle.clone(), 0, &mut || {}).unwrap()),
+        "mountain-car nlp expert, sentiment model: 10 practice + 20 train + 100 eval episodes",
+        |b| b.iter(|| run_seed(&config, oracle.clone(), 0, &mut seam, &mut || {}).unwrap()),
     );
     group.finish();
 }
