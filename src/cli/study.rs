@@ -128,13 +128,13 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
     let wall = Instant::now();
     let protocol = Protocol::load(&args.protocol)?;
     let script = Script::load(script_path, &protocol)?;
-    let mut speech = if script.plays_speech() {
+    let mut speech = if script.needs_speech() {
         let models = ModelsDir::resolve(args.models_dir.clone());
         Some(
             SpeechPipeline::installed(&models, TranscriberConfig::default()).with_context(
                 || {
                     format!(
-                        "{} plays recorded speech, which needs the speech models in {}",
+                        "{} plays recorded speech or scores a teacher's phrases, which needs the speech models in {}",
                         script_path.display(),
                         models.root().display()
                     )
@@ -146,9 +146,7 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
     };
     let needs_teacher = script.blocks.values().any(|b| b.teacher.is_some());
     let oracle = if needs_teacher {
-        Some(tamer_teacher::simulation::oracle_for(
-            protocol.domain.kind(),
-        )?)
+        Some(tamer_teacher::oracle_for(protocol.domain.kind()))
     } else {
         None
     };

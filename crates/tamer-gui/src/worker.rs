@@ -15,8 +15,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 use tamer_audio::{
-    CaptureEvent, MicConfig, Microphone, PushToTalkConfig, SegmentMode, Utterance, VadConfig,
-    VadEvent,
+    CaptureEvent, MicConfig, Microphone, SegmentMode, Utterance, VadConfig, VadEvent,
 };
 use tamer_learner::Condition;
 use tamer_models::ModelsDir;
@@ -415,10 +414,7 @@ impl State {
             return;
         }
         self.mic = None;
-        let segment = match mode {
-            MicrophoneMode::VoiceActivity => SegmentMode::Vad(VadConfig::default()),
-            MicrophoneMode::PushToTalk => SegmentMode::PushToTalk(PushToTalkConfig::default()),
-        };
+        let segment = mode.segment_mode();
         let clock = self.config.clock.clone();
         match Microphone::open(MicConfig::new(segment, Arc::new(move || clock.now()))) {
             Ok(mic) => {

@@ -95,4 +95,7 @@ pub enum StudyError {
     /// The environment refused a request.
     #[error("environment: {0}")]
     Env(#[from] tamer_env::EnvError),
+    /// The training loop stopped (the learner or the environment refused an input).
+    #[error(transparent)]
+    Training(#[from] tamer_training::TrainingError),
 }

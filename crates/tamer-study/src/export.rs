@@ -418,7 +418,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     seconds,
                     reason,
                 } => {
-                    ended.insert(c.id(), (*episodes, *seconds, reason.clone()));
+                    ended.insert(c.id(), (*episodes, *seconds, reason.id().to_owned()));
                 }
                 Event::Evaluation {
                     condition,
@@ -446,12 +446,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                 line: 1,
                 message: format!("unknown domain '{}'", p.domain),
             })?;
-            let oracle =
-                tamer_teacher::simulation::oracle_for(kind).map_err(|e| StudyError::Io {
-                    path: log.clone(),
-                    source: std::io::Error::other(e.to_string()),
-                })?;
-            oracles.insert(p.domain.clone(), oracle);
+            oracles.insert(p.domain.clone(), tamer_teacher::oracle_for(kind));
         }
         for (mut row, judged) in pending_feedback {
             let oracle = &oracles[&p.domain];

@@ -13,7 +13,6 @@
 //! {
 //!   "consent": true,                  // the welcome screen's answer (default true)
 //!   "screen_seconds": 1.0,            // virtual seconds on each text screen and form
-//!   "tick_seconds": 0.05,             // clock step while training (default half a step)
 //!   "scoring_seconds": 0.3,           // virtual transcription + scoring latency
 //!   "reuse_transcripts": true,        // run the models once per distinct utterance
 //!   "answers": {"sus": {"sus1": 4, "...": 2}},          // instrument id -> form
@@ -27,33 +26,47 @@
 //!       "repeat_every": 12.0,         // replay the events every 12 s until the block ends
 //!       "teacher": {"person": "expert", "seed": 1,          // expert | novice
 //!                   "clips": {"positive": ["..wav"], "negative": ["..wav"]},
+//!                   "scorer": "model",                       // | "bank" (without clips)
+//!                   "seconds_per_word": 0.35,
 //!                   "min_gap_seconds": 3.0}
 //!     }
 //!   }
 //! }
 //! ```
 //! Event times are seconds after the block's training starts (after a resume: after it
-//! continues). WAV paths are relative to the script file. In key conditions the teacher
-//! presses the protocol key whose value is nearest its verdict; in spoken conditions it
-//! plays a clip of the verdict's sign, never while a clip is still playing nor within
-//! `min_gap_seconds` after one (without `clips` it stays silent there).
+//! continues). WAV paths are relative to the script file. The teacher is `tamer-training`'s
+//! simulated participant, the same as `tamer-lab simulate`'s: in key conditions it presses
+//! the protocol key whose value is nearest its verdict; in spoken conditions it says a
+//! phrase of the bank for its verdict, never while still speaking nor within
+//! `min_gap_seconds` after. With `clips` it plays a clip of the verdict's sign through the
+//! voice detector, Whisper and the sentiment model; without, the phrase's text is scored
+//! by the sentiment model (`"scorer": "model"`) or the bank's own rating (`"bank"`) and
+//! reported on the detector's timing plus `scoring_seconds`.
 
+use crate::StudyError;
 use crate::clock::{Clock, VirtualClock};
+use crate::recorded::{Heard, capture, samples_key, utterance_event};
+use crate::session::Block;
 use crate::session::{ExperimenterCommand, Input, Screen, Session, UtteranceEvent, step};
-use crate::{Block, StudyError};
 use serde::Deserialize;
 use std::cmp::Ordering;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use tamer_audio::{
-    Audio16k, CaptureEvent, CapturePipeline, PushToTalkConfig, SAMPLE_RATE, SegmentMode, Utterance,
-    VadConfig, VadEvent,
-};
+use tamer_audio::{Audio16k, SegmentMode, Utterance, VadConfig};
 use tamer_learner::Condition;
 use tamer_questionnaires::Answers;
 use tamer_speech::{SpeechError, SpeechPipeline};
-use tamer_teacher::{Oracle, PersonModel, SimulatedTeacher, Teacher};
+use tamer_teacher::{
+    BankRatingScorer, Oracle, PersonModel, PhraseBank, SentimentScorer,
+    Utterance as TeacherUtterance,
+};
+use tamer_training::participant::Voice;
+use tamer_training::seeds::RunSeeds;
+use tamer_training::{
+    BlockInput, Chair, Micros, ModelledSpeech, Occupant, ShownStep, SimulatedParticipant,
+    SpeechSeam, SpeechTiming, Spoken, TrainingError, micros, seconds, sit,
+};
 
 /// A parsed, checked headless script.
 #[derive(Clone, Debug, Deserialize)]
@@ -65,9 +78,6 @@ pub struct Script {
     /// Virtual seconds spent on each text screen and form.
     #[serde(default = "one")]
     pub screen_seconds: f64,
-    /// Clock step while training; absent: half the protocol's step interval.
-    #[serde(default)]
-    pub tick_seconds: Option<f64>,
     /// Virtual seconds from the end of an utterance being detected to its score arriving
     /// (what Whisper and the scorer take live; a fixed number keeps logs reproducible).
     #[serde(default = "scoring")]
@@ -93,6 +103,9 @@ pub struct Script {
     /// Every WAV the script names, loaded once.
     #[serde(skip)]
     audio: HashMap<PathBuf, Audio16k>,
+    /// Whether a teacher scores phrases with the sentiment model.
+    #[serde(skip)]
+    needs_models: bool,
 }
 
 fn yes() -> bool {
@@ -174,9 +187,30 @@ pub struct TeacherScript {
     /// Recordings to speak in spoken conditions, by the verdict's sign.
     #[serde(default)]
     pub clips: Option<Clips>,
-    /// Quiet seconds after a clip before the teacher speaks again.
+    /// Quiet seconds after a phrase before the teacher speaks again.
     #[serde(default = "gap")]
     pub min_gap_seconds: f64,
+    /// How phrases are scored without `clips`.
+    #[serde(default)]
+    pub scorer: TeacherScorer,
+    /// Seconds per spoken word, for phrases without a recording.
+    #[serde(default = "word")]
+    pub seconds_per_word: f64,
+}
+
+/// How a teacher's phrases are scored when it has no clips.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TeacherScorer {
+    /// The installed sentiment model, as the study scores speech.
+    #[default]
+    Model,
+    /// The rating the phrase bank gives it (a listener that understands perfectly).
+    Bank,
+}
+
+fn word() -> f64 {
+    0.35
 }
 
 fn gap() -> f64 {
@@ -281,6 +315,12 @@ impl From<StudyError> for ScriptError {
     }
 }
 
+impl From<TrainingError> for ScriptError {
+    fn from(e: TrainingError) -> Self {
+        StudyError::from(e).into()
+    }
+}
+
 impl Script {
     /// Reads, parses and checks a script against the protocol it will drive: key names,
     /// block names, WAV files (each is loaded now, so a missing one fails before the
@@ -318,11 +358,6 @@ impl Script {
         if !(script.screen_seconds.is_finite() && script.screen_seconds >= 0.0) {
             return Err(invalid("screen_seconds".into(), "seconds >= 0".into()));
         }
-        if let Some(t) = script.tick_seconds
-            && !positive(t)
-        {
-            return Err(invalid("tick_seconds".into(), "seconds > 0".into()));
-        }
         if !(script.scoring_seconds.is_finite() && script.scoring_seconds >= 0.0) {
             return Err(invalid("scoring_seconds".into(), "seconds >= 0".into()));
         }
@@ -349,6 +384,7 @@ impl Script {
         }
         let keys: Vec<&str> = protocol.keys.keys().map(String::as_str).collect();
         let mut wavs: Vec<(String, PathBuf)> = Vec::new();
+        let mut needs_models = false;
         for (name, block) in &script.blocks {
             let at = format!("blocks.{name}");
             if !blocks.contains(name) {
@@ -400,6 +436,14 @@ impl Script {
                         "seconds >= 0".into(),
                     ));
                 }
+                if !positive(t.seconds_per_word) {
+                    return Err(invalid(
+                        format!("{at}.seconds_per_word"),
+                        "seconds > 0".into(),
+                    ));
+                }
+                let spoken = protocol.conditions.iter().any(|c| c.condition.spoken());
+                needs_models |= spoken && t.clips.is_none() && t.scorer == TeacherScorer::Model;
                 if let Some(clips) = &t.clips {
                     for (sign, list) in
                         [("positive", &clips.positive), ("negative", &clips.negative)]
@@ -417,6 +461,7 @@ impl Script {
                 }
             }
         }
+        script.needs_models = needs_models;
         let base = source.parent().unwrap_or(Path::new(".")).to_owned();
         for (field, wav) in wavs {
             let full = base.join(&wav);
@@ -433,9 +478,10 @@ impl Script {
         Ok(script)
     }
 
-    /// Whether running this script needs the speech models.
-    pub fn plays_speech(&self) -> bool {
-        !self.audio.is_empty()
+    /// Whether running this script needs the speech models: it plays recordings, or a
+    /// teacher's phrases are scored by the sentiment model.
+    pub fn needs_speech(&self) -> bool {
+        !self.audio.is_empty() || self.needs_models
     }
 
     fn block(&self, block: Block) -> Option<&BlockScript> {
@@ -488,17 +534,20 @@ pub struct RunSummary {
     pub seconds: f64,
 }
 
-/// Something due at a time on the caller's clock.
+/// Something due at a block time.
 enum Due {
+    /// The script's event `i`.
     Script(usize),
-    Key(String),
+    /// An input for the session.
+    Input(BlockInput),
+    /// A recording starts playing.
     Wav(PathBuf),
-    Input(Input),
+    /// The voice detector closed an utterance: transcribe and score it.
     Score(Utterance),
 }
 
 struct Scheduled {
-    time: f64,
+    time: Micros,
     order: u64,
     due: Due,
 }
@@ -519,17 +568,17 @@ impl Ord for Scheduled {
     fn cmp(&self, other: &Self) -> Ordering {
         other
             .time
-            .total_cmp(&self.time)
+            .cmp(&self.time)
             .then(other.order.cmp(&self.order))
     }
 }
 
 /// Runs `session` to its end (or until the script aborts it) on `clock`.
 ///
-/// `speech` is needed when the script plays WAV files. `oracle` is the domain's oracle,
-/// needed when a block has a simulated teacher (build it once with
-/// `tamer_teacher::simulation::oracle_for`). `on_stage` hears each new stage (index, count,
-/// name), for a progress bar.
+/// `speech` is needed when the script plays WAV files or a teacher scores with the
+/// sentiment model. `oracle` is the domain's oracle, needed when a block has a simulated
+/// teacher (build it once with `tamer_teacher::oracle_for`). `on_stage` hears each new
+/// stage (index, count, name), for a progress bar.
 pub fn run_script(
     session: &mut Session,
     clock: &mut VirtualClock,
@@ -539,8 +588,11 @@ pub fn run_script(
     on_stage: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<RunSummary, ScriptError> {
     let file = script.source.display().to_string();
-    if script.plays_speech() && speech.is_none() {
+    if script.needs_speech() && speech.is_none() {
         return Err(ScriptError::NoSpeech { file });
+    }
+    if script.blocks.values().any(|b| b.teacher.is_some()) {
+        session.watch_steps();
     }
     let started = clock.now();
     let mut ctx = Runner {
@@ -614,6 +666,56 @@ struct Runner<'s, 'p> {
     summary: RunSummary,
 }
 
+impl Runner<'_, '_> {
+    /// Transcribes and scores a detected utterance: what the session hears of it.
+    fn hear(&mut self, utterance: &Utterance) -> Result<UtteranceEvent, ScriptError> {
+        let pipeline = self.speech.as_deref_mut().expect("checked at start");
+        let key = samples_key(&utterance.samples);
+        let result = match self
+            .heard
+            .get(&key)
+            .filter(|_| self.script.reuse_transcripts)
+        {
+            Some(known) => Ok(known.clone()),
+            None => {
+                self.summary.transcribed += 1;
+                let result = pipeline
+                    .feedback(utterance)
+                    .map(|f| f.map(|f| (f.transcript, f.score)));
+                if let Ok(known) = &result {
+                    self.heard.insert(key, known.clone());
+                }
+                result
+            }
+        };
+        let event = utterance_event(result, utterance.onset, utterance.end)?;
+        match &event {
+            UtteranceEvent::Scored {
+                transcript, score, ..
+            } => self.summary.utterances.push((transcript.clone(), *score)),
+            _ => self.summary.discarded += 1,
+        }
+        Ok(event)
+    }
+
+    /// A recording played from block time `start` (seconds): what the session receives,
+    /// and when.
+    fn play(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(Micros, Due)> {
+        capture(audio, start, mode)
+            .into_iter()
+            .map(|(at, heard)| match heard {
+                Heard::Started(onset) => (
+                    micros(at),
+                    Due::Input(BlockInput::Utterance(UtteranceEvent::SpeechStarted {
+                        onset,
+                    })),
+                ),
+                Heard::Closed(u) => (micros(at), Due::Score(u)),
+            })
+            .collect()
+    }
+}
+
 /// What the participant does next.
 enum Next {
     Input(Input),
@@ -621,22 +723,244 @@ enum Next {
     Train(Block),
 }
 
-/// Picks the protocol key whose value is nearest `value` (same sign preferred).
-fn nearest_key(keys: &BTreeMap<String, f64>, value: f64) -> Option<String> {
-    keys.iter()
-        .filter(|(_, v)| v.signum() == value.signum())
-        .min_by(|a, b| (a.1 - value).abs().total_cmp(&(b.1 - value).abs()))
-        .map(|(k, _)| k.clone())
+/// The session in a training stage, as the chair the script sits in. Block times are the
+/// training loop's; the clock is set to the session time they stand for.
+struct SessionChair<'a> {
+    session: &'a mut Session,
+    clock: &'a mut VirtualClock,
+    stage: usize,
+    /// Session time of block time 0.
+    origin: f64,
 }
 
-/// Mixes seeds so nearby inputs give unrelated teacher seeds.
-fn teacher_seed(parts: &[u64]) -> u64 {
-    parts.iter().fold(0x5EED_7EAC_u64, |acc, &p| {
-        (acc ^ p)
-            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .rotate_left(29)
-    })
+impl SessionChair<'_> {
+    /// Moves the clock to block time `at`.
+    fn set_clock(&mut self, at: Micros) {
+        let offset = self.session.time(&*self.clock) - self.clock.now();
+        self.clock.advance_to(self.origin + seconds(at) - offset);
+    }
 }
+
+impl Chair for SessionChair<'_> {
+    type Error = ScriptError;
+
+    fn next_wakeup(&self) -> Option<Micros> {
+        self.session.training()?.next_wakeup()
+    }
+
+    fn advance(&mut self, at: Micros) -> Result<(), ScriptError> {
+        self.set_clock(at);
+        Ok(step(self.session, Input::Tick, &*self.clock)?)
+    }
+
+    fn input(&mut self, at: Micros, input: BlockInput) -> Result<(), ScriptError> {
+        self.set_clock(at);
+        let offset = self.session.time(&*self.clock) - self.clock.now();
+        let input = match input {
+            BlockInput::Key(key) => Input::Key(key),
+            BlockInput::Utterance(u) => Input::Utterance(u.shifted(self.origin - offset)),
+            BlockInput::Experimenter(c) => Input::Experimenter(c),
+        };
+        Ok(step(self.session, input, &*self.clock)?)
+    }
+
+    fn take_shown_steps(&mut self) -> Vec<ShownStep> {
+        self.session.take_shown_steps()
+    }
+
+    fn in_block(&self) -> bool {
+        self.session.current_stage() == self.stage && self.session.outcome().is_none()
+    }
+}
+
+/// The script's simulated teacher in one block.
+struct ScriptTeacher<'s> {
+    participant: SimulatedParticipant,
+    spec: &'s TeacherScript,
+    /// The bank's ratings, when the teacher scores with them.
+    bank: Option<BankRatingScorer>,
+    /// Clips in turn, by sign.
+    next_clip: [usize; 2],
+}
+
+/// The script in one block: its timed events, recordings and simulated teacher.
+struct ScriptOccupant<'a, 's, 'p> {
+    ctx: &'a mut Runner<'s, 'p>,
+    plan: &'s BlockScript,
+    mode: SegmentMode,
+    queue: BinaryHeap<Scheduled>,
+    order: u64,
+    teacher: Option<ScriptTeacher<'s>>,
+}
+
+impl ScriptOccupant<'_, '_, '_> {
+    fn push(&mut self, time: Micros, due: Due) {
+        self.order += 1;
+        self.queue.push(Scheduled {
+            time,
+            order: self.order,
+            due,
+        });
+    }
+}
+
+/// What the teacher's phrases become: a recording of the verdict's sign through the
+/// capture pipeline, Whisper and the sentiment model, or the phrase's text scored.
+struct ScriptSeam<'a, 's, 'p> {
+    ctx: &'a mut Runner<'s, 'p>,
+    mode: &'a SegmentMode,
+    spec: &'s TeacherScript,
+    bank: Option<&'a mut BankRatingScorer>,
+    next_clip: &'a mut [usize; 2],
+    /// Recorded inputs that are not final yet (utterances to transcribe).
+    pending: Vec<(Micros, Due)>,
+}
+
+impl SpeechSeam for ScriptSeam<'_, '_, '_> {
+    fn speak(&mut self, utterance: &TeacherUtterance, rating: i8) -> Result<Spoken, String> {
+        let timing = modelled_speech_timing(self.ctx.script.scoring_seconds);
+        let Some(clips) = &self.spec.clips else {
+            return match self.bank.as_deref_mut() {
+                Some(bank) => ModelledSpeech::new(bank, timing).speak(utterance, rating),
+                None => {
+                    let pipeline = self.ctx.speech.as_deref().expect("checked at start");
+                    let scorer = ModelScorer(pipeline);
+                    ModelledSpeech::new(scorer, timing).speak(utterance, rating)
+                }
+            };
+        };
+        let onset = micros(utterance.onset);
+        if rating == 0 {
+            return Ok(Spoken {
+                end: onset,
+                inputs: Vec::new(),
+            });
+        }
+        let (list, next) = if rating > 0 {
+            (&clips.positive, &mut self.next_clip[0])
+        } else {
+            (&clips.negative, &mut self.next_clip[1])
+        };
+        let script = self.ctx.script;
+        let audio = script.wav(&list[*next % list.len()]);
+        *next += 1;
+        let start = seconds(onset);
+        self.pending.extend(Runner::play(audio, start, self.mode));
+        Ok(Spoken {
+            end: micros(start + audio.duration()),
+            inputs: Vec::new(),
+        })
+    }
+}
+
+/// When the session hears of a phrase spoken into the voice detector, with the scorer
+/// taking `scoring_seconds` after the detector closes the utterance: the onset once the
+/// detector has heard `min_speech_s` of speech, the score `hangover_s` of silence after
+/// the end plus the scoring time. The simulator and headless scripts both use it.
+pub fn modelled_speech_timing(scoring_seconds: f64) -> SpeechTiming {
+    let vad = VadConfig::default();
+    SpeechTiming {
+        onset_report_seconds: vad.min_speech_s,
+        close_seconds: vad.hangover_s,
+        scoring_seconds,
+    }
+}
+
+/// The installed sentiment model as a simulated speaker's scorer.
+struct ModelScorer<'a>(&'a SpeechPipeline);
+
+impl SentimentScorer for ModelScorer<'_> {
+    fn score(&mut self, text: &str) -> Result<f64, String> {
+        self.0.scorer().score(text).map_err(|e| e.to_string())
+    }
+}
+
+impl Occupant for ScriptOccupant<'_, '_, '_> {
+    type Error = ScriptError;
+
+    fn next_at(&self) -> Option<Micros> {
+        self.queue.peek().map(|s| s.time)
+    }
+
+    fn watch(&mut self, shown: &[ShownStep]) -> Result<(), ScriptError> {
+        let Some(teacher) = self.teacher.as_mut() else {
+            return Ok(());
+        };
+        if shown.is_empty() {
+            return Ok(());
+        }
+        let mut seam = ScriptSeam {
+            ctx: self.ctx,
+            mode: &self.mode,
+            spec: teacher.spec,
+            bank: teacher.bank.as_mut(),
+            next_clip: &mut teacher.next_clip,
+            pending: Vec::new(),
+        };
+        let reactions = teacher
+            .participant
+            .react(shown, &mut seam)
+            .map_err(|problem| ScriptError::Invalid {
+                file: seam.ctx.script.source.display().to_string(),
+                field: "teacher".into(),
+                problem,
+            })?;
+        let pending = std::mem::take(&mut seam.pending);
+        for (at, input) in reactions {
+            self.push(at, Due::Input(input));
+        }
+        for (at, due) in pending {
+            self.push(at, due);
+        }
+        Ok(())
+    }
+
+    fn pop_due(&mut self, at: Micros) -> Result<Option<BlockInput>, ScriptError> {
+        while self.queue.peek().is_some_and(|s| s.time <= at) {
+            let Scheduled { time, due, .. } = self.queue.pop().expect("peeked");
+            match due {
+                Due::Script(i) => {
+                    let e = &self.plan.events[i];
+                    if let Some(key) = &e.key {
+                        self.push(time, Due::Input(BlockInput::Key(key.clone())));
+                    } else if let Some(wav) = &e.wav {
+                        self.push(time, Due::Wav(wav.clone()));
+                    } else if let Some(c) = e.experimenter {
+                        self.push(time, Due::Input(BlockInput::Experimenter(c.command())));
+                    }
+                    if let Some(period) = self.plan.repeat_every {
+                        self.push(time + micros(period), Due::Script(i));
+                    }
+                }
+                Due::Wav(path) => {
+                    let script = self.ctx.script;
+                    for (t, due) in Runner::play(script.wav(&path), seconds(time), &self.mode) {
+                        self.push(t, due);
+                    }
+                }
+                Due::Score(utterance) => {
+                    let heard = self.ctx.hear(&utterance)?;
+                    let at = time + micros(self.ctx.script.scoring_seconds);
+                    self.push(at, Due::Input(BlockInput::Utterance(heard)));
+                }
+                Due::Input(input) => {
+                    if matches!(input, BlockInput::Key(_)) {
+                        self.ctx.summary.keys += 1;
+                    }
+                    return Ok(Some(input));
+                }
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// The plan of a block the script says nothing about.
+static NO_EVENTS: BlockScript = BlockScript {
+    events: Vec::new(),
+    repeat_every: None,
+    teacher: None,
+};
 
 /// Drives one training block until the session leaves it.
 fn train(
@@ -647,212 +971,58 @@ fn train(
 ) -> Result<(), ScriptError> {
     let script = ctx.script;
     let stage = session.current_stage();
-    let protocol = session.protocol().clone();
-    let tick = script.tick_seconds.unwrap_or(0.5 / protocol.step_rate_hz);
-    let mode = match protocol.microphone {
-        crate::MicrophoneMode::VoiceActivity => SegmentMode::Vad(VadConfig::default()),
-        crate::MicrophoneMode::PushToTalk => SegmentMode::PushToTalk(PushToTalkConfig::default()),
+    let Some(origin) = session.training().map(|t| t.caller_time(0)) else {
+        return Ok(());
     };
-    let empty = BlockScript::default();
-    let plan = script.block(block).unwrap_or(&empty);
-    let t0 = clock.now();
-    let mut queue = BinaryHeap::new();
-    let mut order = 0u64;
-    let mut push = |queue: &mut BinaryHeap<Scheduled>, time: f64, due: Due| {
-        order += 1;
-        queue.push(Scheduled { time, order, due });
-    };
-    for (i, e) in plan.events.iter().enumerate() {
-        push(&mut queue, t0 + e.at, Due::Script(i));
-    }
-    let mut teacher = match (&plan.teacher, &ctx.oracle) {
+    let protocol = session.protocol();
+    let mode = protocol.microphone.segment_mode();
+    let plan = script.block(block).unwrap_or(&NO_EVENTS);
+    let teacher = match (&plan.teacher, &ctx.oracle) {
         (Some(t), Some(oracle)) => {
-            let person = PersonModel::preset(&t.person).expect("checked at load");
             let number = crate::participant_number(session.participant())?;
-            let seed = teacher_seed(&[t.seed, u64::from(number), stage as u64]);
-            session.watch_steps();
-            Some((
-                SimulatedTeacher::new(oracle.clone(), person, seed).map_err(|problem| {
-                    ScriptError::Invalid {
-                        file: script.source.display().to_string(),
-                        field: "teacher.person".into(),
-                        problem,
-                    }
-                })?,
-                t,
-            ))
+            let seed = RunSeeds::new(protocol.seed, u64::from(number))
+                .block(block)
+                .teacher(t.seed);
+            let invalid = |problem| ScriptError::Invalid {
+                file: script.source.display().to_string(),
+                field: "teacher.person".into(),
+                problem,
+            };
+            let person = PersonModel::preset(&t.person).map_err(invalid)?;
+            let voice = block.condition().spoken().then(|| Voice {
+                bank: PhraseBank::builtin(),
+                seconds_per_word: t.seconds_per_word,
+                min_gap_seconds: t.min_gap_seconds,
+            });
+            let participant =
+                SimulatedParticipant::new(oracle.clone(), person, seed, &protocol.keys, voice)
+                    .map_err(invalid)?;
+            Some(ScriptTeacher {
+                participant,
+                spec: t,
+                bank: (t.scorer == TeacherScorer::Bank)
+                    .then(|| BankRatingScorer(PhraseBank::builtin())),
+                next_clip: [0, 0],
+            })
         }
         _ => None,
     };
-    let spoken = block.condition().spoken();
-    // Clips in turn, and until when someone is speaking (the teacher waits for quiet).
-    let (mut next_positive, mut next_negative, mut speaking_until) = (0usize, 0usize, f64::MIN);
-    loop {
-        if session.current_stage() != stage || session.outcome().is_some() {
-            return Ok(());
-        }
-        let next = queue.peek().map_or(f64::INFINITY, |s| s.time);
-        clock.advance_to(next.min(clock.now() + tick));
-        let now = clock.now();
-        while queue.peek().is_some_and(|s| s.time <= now) {
-            let Scheduled { time, due, .. } = queue.pop().expect("peeked");
-            match due {
-                Due::Script(i) => {
-                    let e = &plan.events[i];
-                    if let Some(key) = &e.key {
-                        push(&mut queue, time, Due::Key(key.clone()));
-                    } else if let Some(wav) = &e.wav {
-                        push(&mut queue, time, Due::Wav(wav.clone()));
-                    } else if let Some(c) = e.experimenter {
-                        push(
-                            &mut queue,
-                            time,
-                            Due::Input(Input::Experimenter(c.command())),
-                        );
-                    }
-                    if let Some(period) = plan.repeat_every {
-                        push(&mut queue, time + period, Due::Script(i));
-                    }
-                }
-                Due::Key(key) => {
-                    ctx.summary.keys += 1;
-                    step(session, Input::Key(key), clock)?;
-                }
-                Due::Input(input) => step(session, input, clock)?,
-                Due::Wav(path) => {
-                    let audio = script.wav(&path);
-                    speaking_until = speaking_until.max(time + audio.duration());
-                    for (at, due) in capture(audio, time, &mode) {
-                        push(&mut queue, at, due);
-                    }
-                }
-                Due::Score(utterance) => {
-                    let pipeline = ctx.speech.as_deref_mut().expect("checked at start");
-                    let key = samples_key(&utterance.samples);
-                    let result = match ctx.heard.get(&key).filter(|_| script.reuse_transcripts) {
-                        Some(known) => Ok(known.clone()),
-                        None => {
-                            ctx.summary.transcribed += 1;
-                            let result = pipeline
-                                .feedback(&utterance)
-                                .map(|f| f.map(|f| (f.transcript, f.score)));
-                            if let Ok(known) = &result {
-                                ctx.heard.insert(key, known.clone());
-                            }
-                            result
-                        }
-                    };
-                    let event = match result {
-                        Ok(Some((transcript, score))) => {
-                            ctx.summary.utterances.push((transcript.clone(), score));
-                            UtteranceEvent::Scored {
-                                transcript,
-                                score,
-                                onset: utterance.onset,
-                                end: utterance.end,
-                            }
-                        }
-                        Ok(None) => {
-                            ctx.summary.discarded += 1;
-                            UtteranceEvent::Discarded {
-                                onset: utterance.onset,
-                                end: utterance.end,
-                                reason: "no words".into(),
-                            }
-                        }
-                        Err(e @ SpeechError::Runaway { .. }) => {
-                            ctx.summary.discarded += 1;
-                            UtteranceEvent::Discarded {
-                                onset: utterance.onset,
-                                end: utterance.end,
-                                reason: e.to_string(),
-                            }
-                        }
-                        Err(e) => return Err(e.into()),
-                    };
-                    push(
-                        &mut queue,
-                        time + script.scoring_seconds,
-                        Due::Input(Input::Utterance(event)),
-                    );
-                }
-            }
-            if session.current_stage() != stage || session.outcome().is_some() {
-                return Ok(());
-            }
-        }
-        step(session, Input::Tick, clock)?;
-        if let Some((teacher, spec)) = teacher.as_mut() {
-            let offset = session.time(clock) - clock.now();
-            for shown in session.take_shown_steps() {
-                let seen = shown.time - offset;
-                let reaction = teacher
-                    .watch(&shown.observation, shown.action, seen)
-                    .map_err(|problem| ScriptError::Invalid {
-                        file: script.source.display().to_string(),
-                        field: "teacher".into(),
-                        problem,
-                    })?;
-                let Some(reaction) = reaction else { continue };
-                let at = reaction.event.time.max(clock.now());
-                let value = reaction.event.value;
-                if !spoken {
-                    if let Some(key) = nearest_key(&protocol.keys, value) {
-                        push(&mut queue, at, Due::Key(key));
-                    }
-                } else if let Some(clips) = &spec.clips
-                    && at >= speaking_until + spec.min_gap_seconds
-                    && value != 0.0
-                {
-                    let (list, next) = if value > 0.0 {
-                        (&clips.positive, &mut next_positive)
-                    } else {
-                        (&clips.negative, &mut next_negative)
-                    };
-                    let wav = list[*next % list.len()].clone();
-                    *next += 1;
-                    speaking_until = at + script.wav(&wav).duration();
-                    push(&mut queue, at, Due::Wav(wav));
-                }
-            }
-        }
+    let mut occupant = ScriptOccupant {
+        ctx,
+        plan,
+        mode,
+        queue: BinaryHeap::new(),
+        order: 0,
+        teacher,
+    };
+    for (i, e) in plan.events.iter().enumerate() {
+        occupant.push(micros(e.at), Due::Script(i));
     }
-}
-
-/// Identifies an utterance by its samples (for reusing its transcript).
-fn samples_key(samples: &[f32]) -> u64 {
-    use std::hash::{Hash, Hasher};
-    let mut h = std::collections::hash_map::DefaultHasher::new();
-    samples.len().hash(&mut h);
-    for x in samples {
-        x.to_bits().hash(&mut h);
-    }
-    h.finish()
-}
-
-/// Runs a recording through the capture pipeline as if heard from `start` on, and returns
-/// what the session should receive when: the speech onset as soon as the detector is sure,
-/// and each finished utterance (to transcribe and score) when the detector closes it.
-/// With push-to-talk the participant holds the key for the whole recording.
-fn capture(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(f64, Due)> {
-    let mut pipeline =
-        CapturePipeline::new(SAMPLE_RATE, 1, mode, start).expect("16 kHz mono is supported");
-    let mut events = Vec::new();
-    pipeline.press(start, &mut events);
-    for chunk in audio.samples.chunks((SAMPLE_RATE / 100) as usize) {
-        pipeline.push(chunk, &mut events);
-    }
-    pipeline.release(start + audio.duration(), &mut events);
-    pipeline.finish(&mut events);
-    events
-        .into_iter()
-        .filter_map(|e| match e {
-            CaptureEvent::Speech(VadEvent::SpeechStarted { onset, detected_at }) => Some((
-                detected_at,
-                Due::Input(Input::Utterance(UtteranceEvent::SpeechStarted { onset })),
-            )),
-            CaptureEvent::Speech(VadEvent::Utterance(u)) => Some((u.emitted_at, Due::Score(u))),
-            _ => None,
-        })
-        .collect()
+    let mut chair = SessionChair {
+        session,
+        clock,
+        stage,
+        origin,
+    };
+    sit(&mut chair, &mut occupant)
 }

@@ -47,11 +47,12 @@ pub mod headless;
 pub mod order;
 pub mod protocol;
 pub mod record;
+pub mod recorded;
 pub mod session;
 
 pub use clock::{Clock, SystemClock, VirtualClock};
 pub use error::StudyError;
-pub use headless::{RunSummary, Script, ScriptError, run_script};
+pub use headless::{RunSummary, Script, ScriptError, modelled_speech_timing, run_script};
 pub use order::{OrderPolicy, PlanRow, participant_id, participant_number, williams_square};
 pub use protocol::{
     ConditionSpec, Domain, Evaluation, MicrophoneMode, Pauses, Practice, PracticeUnit, Protocol,
@@ -60,6 +61,7 @@ pub use protocol::{
 pub use record::{
     Durability, Event, FeedbackSource, LogContents, Record, SessionLog, log_path, read_log,
 };
+pub use recorded::{RecordedSpeech, utterance_event};
 pub use session::{
     Block, ExperimenterCommand, Input, Outcome, Screen, Session, ShownStep, Stage, Status,
     UtteranceEvent, View, stages, step, superseded,

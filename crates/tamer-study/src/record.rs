@@ -15,6 +15,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use tamer_learner::Condition;
 use tamer_questionnaires::{Answers, Scores};
+use tamer_training::{EndReason, ExperimenterCommand, HaltReason};
 
 /// The log's file name inside the participant folder.
 pub const LOG_FILE: &str = "session.jsonl";
@@ -194,20 +195,20 @@ pub enum Event {
     },
     /// The simulation halted.
     Halted {
-        /// Why: `key-pause`, `speaking` or `experimenter`.
-        reason: String,
+        /// Why.
+        reason: HaltReason,
         /// When it will resume by itself, for timed pauses.
         until: Option<f64>,
     },
     /// The simulation continued.
     Continued {
         /// The halt that ended.
-        reason: String,
+        reason: HaltReason,
     },
     /// An experimenter command.
     Experimenter {
         /// The command.
-        command: String,
+        command: ExperimenterCommand,
     },
     /// A condition's agent was scored.
     Evaluation {
@@ -226,8 +227,8 @@ pub enum Event {
         episodes: u32,
         /// Training seconds used.
         seconds: f64,
-        /// Why: `episodes`, `minutes` or `experimenter`.
-        reason: String,
+        /// Why.
+        reason: EndReason,
     },
     /// The participant's reaction delay, measured at the end of practice from when their
     /// feedback agreed best with the domain oracle's verdicts. Conditions whose learner has

@@ -16,68 +16,14 @@ use crate::record::{Durability, Event, FeedbackSource, Record, SessionLog, log_p
 use crate::{StudyError, participant_number};
 use std::collections::BTreeMap;
 use std::path::Path;
-use tamer_env::{Environment, Snapshot};
-use tamer_learner::{Condition, FeedbackEvent, Learner};
+use tamer_env::Snapshot;
+use tamer_learner::{Condition, FeedbackEvent};
 use tamer_questionnaires::{Answers, Instrument, QuestionnaireError};
-use tamer_teacher::PracticeLog;
-
-/// What the speech pipeline reports about an utterance (the seam to tamer-speech).
-#[derive(Clone, Debug, PartialEq)]
-pub enum UtteranceEvent {
-    /// The microphone heard speech start at `onset` (seconds on the session clock).
-    SpeechStarted {
-        /// Speech onset.
-        onset: f64,
-    },
-    /// The utterance was transcribed and scored.
-    Scored {
-        /// What was heard.
-        transcript: String,
-        /// Sentiment score; clamped into [-2, 2] for the learner, logged as given.
-        score: f64,
-        /// Speech onset: the time the feedback is credited from.
-        onset: f64,
-        /// Speech end.
-        end: f64,
-    },
-    /// The utterance gives no feedback: it held no words, or the transcriber failed on it.
-    /// Ends a speaking halt like [`UtteranceEvent::Scored`] does.
-    Discarded {
-        /// Speech onset.
-        onset: f64,
-        /// Speech end.
-        end: f64,
-        /// Why, for the log (e.g. `no words`).
-        reason: String,
-    },
-}
-
-/// One agent step as the participant saw it, for a simulated teacher watching the session
-/// (see [`Session::watch_steps`]).
-#[derive(Clone, Debug, PartialEq)]
-pub struct ShownStep {
-    /// The block's condition (`None` in practice).
-    pub condition: Option<Condition>,
-    /// Session time the step was shown.
-    pub time: f64,
-    /// The observation the action was chosen in.
-    pub observation: Vec<f64>,
-    /// The action taken.
-    pub action: usize,
-}
-
-/// What the experimenter can do at any time.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ExperimenterCommand {
-    /// Halt the simulation (training time stops counting).
-    Pause,
-    /// Continue after [`ExperimenterCommand::Pause`].
-    Resume,
-    /// End the current training now: evaluate, then the questionnaires.
-    SkipToQuestionnaire,
-    /// End the session.
-    Abort,
-}
+use tamer_training::{
+    Applied, BlockInput, BlockSetup, Budget, EndReason, Halt, LoopEvent, RestoredInput,
+    TrainingLoop, seeds::RunSeeds,
+};
+pub use tamer_training::{Block, ExperimenterCommand, ShownStep, UtteranceEvent};
 
 /// One input to [`step`].
 #[derive(Clone, Debug, PartialEq)]
@@ -96,32 +42,6 @@ pub enum Input {
     Utterance(UtteranceEvent),
     /// An experimenter command.
     Experimenter(ExperimenterCommand),
-}
-
-/// A block of training: the practice or one condition.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Block {
-    /// Practice, with the practice condition's channel; not data.
-    Practice(Condition),
-    /// One of the participant's conditions.
-    Condition(Condition),
-}
-
-impl Block {
-    /// The condition whose channel and learner the block uses.
-    pub fn condition(self) -> Condition {
-        match self {
-            Block::Practice(c) | Block::Condition(c) => c,
-        }
-    }
-
-    /// The condition as logged: `None` for practice.
-    fn logged(self) -> Option<Condition> {
-        match self {
-            Block::Practice(_) => None,
-            Block::Condition(c) => Some(c),
-        }
-    }
 }
 
 /// One step of the session.
@@ -282,32 +202,6 @@ pub struct View<'a> {
     pub reaction_delay: Option<f64>,
 }
 
-/// Halts of the simulation while training.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Halt {
-    Key { until: f64 },
-    Speaking { since: f64 },
-}
-
-/// The live state of a training block.
-struct Training {
-    block: Block,
-    env: Box<dyn Environment>,
-    learner: Learner,
-    episode: u32,
-    episode_return: f64,
-    next_step_at: f64,
-    /// Training seconds counted so far (experimenter pauses excluded) and when last counted.
-    active_seconds: f64,
-    counted_until: f64,
-    halt: Option<Halt>,
-    experimenter_paused: bool,
-    steps: u64,
-    seed: u64,
-    /// What practice showed and heard, for the reaction-delay fit (practice only).
-    practice: Option<PracticeLog>,
-}
-
 /// A participant's session: plain state; [`step`] advances it.
 pub struct Session {
     protocol: Protocol,
@@ -318,34 +212,24 @@ pub struct Session {
     current: usize,
     instruments: BTreeMap<String, Instrument>,
     log: SessionLog,
-    training: Option<Training>,
+    training: Option<TrainingLoop>,
+    /// Whether a simulated teacher watches the steps ([`Session::watch_steps`]).
+    watching: bool,
     problems: Option<String>,
     last_utterance: Option<(String, f64)>,
     ended: Option<Outcome>,
     /// Session time minus the caller's clock: 0 for a new session; a resumed session
     /// continues from its last logged time so the log and the learner's clock never go back.
     time_offset: f64,
-    /// Steps kept for [`Session::take_shown_steps`], when watching.
-    shown: Option<Vec<ShownStep>>,
     /// The participant's reaction delay from practice ([`Event::ReactionDelayFitted`]).
     reaction_delay: Option<f64>,
 }
 
 /// A training block's learner state recovered from the log (see [`Event::LearnerRestored`]).
 struct Restore {
-    inputs: Vec<LearnerInput>,
+    inputs: Vec<RestoredInput>,
     episodes: u32,
     training_seconds: f64,
-}
-
-/// One logged call into the learner, in log order.
-enum LearnerInput {
-    Step {
-        time: f64,
-        observation: Vec<f64>,
-        action: usize,
-    },
-    Feedback(FeedbackEvent),
 }
 
 /// For every record, whether it belongs to a stretch of training that a resume threw away:
@@ -399,7 +283,7 @@ fn restore_point(records: &[Record], stage: usize) -> Option<Restore> {
                 observation,
                 action,
                 ..
-            } if in_stage => pending.push(LearnerInput::Step {
+            } if in_stage => pending.push(RestoredInput::Step {
                 time: r.time,
                 observation: observation.clone(),
                 action: *action,
@@ -408,7 +292,7 @@ fn restore_point(records: &[Record], stage: usize) -> Option<Restore> {
                 value,
                 feedback_time,
                 ..
-            } if in_stage => pending.push(LearnerInput::Feedback(FeedbackEvent {
+            } if in_stage => pending.push(RestoredInput::Feedback(FeedbackEvent {
                 value: *value,
                 time: *feedback_time,
             })),
@@ -445,16 +329,6 @@ fn load_instruments(
         }
     }
     Ok(instruments)
-}
-
-/// Mixes seeds (splitmix64 finaliser) so nearby inputs give unrelated seeds.
-fn mix(parts: &[u64]) -> u64 {
-    parts.iter().fold(0x9E37_79B9_7F4A_7C15u64, |acc, &p| {
-        let mut z = acc ^ p.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    })
 }
 
 impl Session {
@@ -604,7 +478,7 @@ impl Session {
             last_utterance: None,
             ended: None,
             time_offset,
-            shown: None,
+            watching: false,
             reaction_delay: None,
         }
     }
@@ -618,12 +492,24 @@ impl Session {
     /// Starts keeping every agent step for [`Session::take_shown_steps`] (for a simulated
     /// teacher; off by default so a session nobody drains does not grow).
     pub fn watch_steps(&mut self) {
-        self.shown.get_or_insert_with(Vec::new);
+        self.watching = true;
+        if let Some(t) = self.training.as_mut() {
+            t.watch_steps();
+        }
     }
 
-    /// The steps shown since the last call (empty unless [`Session::watch_steps`] was called).
+    /// The steps shown since the last call (empty unless [`Session::watch_steps`] was
+    /// called), on the block's clock.
     pub fn take_shown_steps(&mut self) -> Vec<ShownStep> {
-        self.shown.as_mut().map(std::mem::take).unwrap_or_default()
+        self.training
+            .as_mut()
+            .map(TrainingLoop::take_shown_steps)
+            .unwrap_or_default()
+    }
+
+    /// The training block in progress, if the session is in one.
+    pub fn training(&self) -> Option<&TrainingLoop> {
+        self.training.as_ref()
     }
 
     /// Sets when the log is forced to disk (default: after every event; see [`Durability`]).
@@ -696,75 +582,53 @@ impl Session {
             },
         )?;
         if let Stage::Training(block) = stage {
-            let c = block.condition();
-            let mut spec_learner = self.protocol.learner_for(c);
-            if let (Block::Condition(_), true, Some(delay)) = (
-                block,
-                spec_learner.credit.fit_to_teacher,
-                self.reaction_delay,
-            ) {
-                spec_learner.credit = spec_learner.credit.fitted_to(delay);
+            let mut learner = self.protocol.learner_for(block.condition());
+            if let (Block::Condition(_), true, Some(delay)) =
+                (block, learner.credit.fit_to_teacher, self.reaction_delay)
+            {
+                learner.credit = learner.credit.fitted_to(delay);
             }
-            let mut practice = matches!(block, Block::Practice(_)).then(PracticeLog::default);
-            let seed = mix(&[self.protocol.seed, u64::from(self.number), index as u64]);
-            let mut env = self.protocol.domain.make()?;
-            let mut learner = Learner::new(spec_learner, env.spec(), seed)?;
-            let (mut episode, mut active_seconds, mut steps) = (0, 0.0, 0);
+            let (episodes, seconds) = self.budget(block);
+            let steps = (matches!(block, Block::Practice(_))
+                && self.protocol.practice.unit == PracticeUnit::Steps)
+                .then_some(u64::from(self.protocol.practice.iterations));
+            let setup = BlockSetup {
+                block,
+                learner,
+                env: self.protocol.domain.make()?,
+                eval_env: self.protocol.domain.make()?,
+                seeds: RunSeeds::new(self.protocol.seed, u64::from(self.number)).block(block),
+                step_seconds: 1.0 / self.protocol.step_rate_hz,
+                key_pause_seconds: self.protocol.pauses.key_pause_seconds,
+                budget: Budget {
+                    episodes,
+                    seconds,
+                    steps,
+                },
+                keys: self.protocol.keys.clone(),
+            };
+            let mut training = TrainingLoop::new(setup, now)?;
+            if self.watching {
+                training.watch_steps();
+            }
             if let Some(restore) = restore {
-                let (mut feedback, mut mismatched) = (0, 0);
-                for input in &restore.inputs {
-                    match input {
-                        LearnerInput::Step {
-                            time,
-                            observation,
-                            action,
-                        } => {
-                            if let Some(log) = practice.as_mut() {
-                                log.record_step(*time, observation, *action);
-                            }
-                            let chosen = learner.act(observation)?;
-                            mismatched += u64::from(chosen != *action);
-                            learner.record_step(observation, *action, *time)?;
-                            learner.on_env_step()?;
-                            steps += 1;
-                        }
-                        LearnerInput::Feedback(event) => {
-                            if let Some(log) = practice.as_mut() {
-                                log.record_feedback(*event);
-                            }
-                            learner.give_feedback(*event)?;
-                            feedback += 1;
-                        }
-                    }
-                }
-                (episode, active_seconds) = (restore.episodes, restore.training_seconds);
+                let report = training.restore(
+                    &restore.inputs,
+                    restore.episodes,
+                    restore.training_seconds,
+                )?;
                 self.log(
                     now,
                     Event::LearnerRestored {
                         stage: index,
-                        episodes: episode,
-                        replayed_steps: steps,
-                        replayed_feedback: feedback,
-                        mismatched_actions: mismatched,
+                        episodes: restore.episodes,
+                        replayed_steps: report.steps,
+                        replayed_feedback: report.feedback,
+                        mismatched_actions: report.mismatched_actions,
                     },
                 )?;
             }
-            env.reset(mix(&[seed, u64::from(episode)]), None)?;
-            self.training = Some(Training {
-                block,
-                env,
-                learner,
-                episode,
-                episode_return: 0.0,
-                next_step_at: now,
-                active_seconds,
-                counted_until: now,
-                halt: None,
-                experimenter_paused: false,
-                steps,
-                seed,
-                practice,
-            });
+            self.training = Some(training);
             self.advance(now)?;
         }
         Ok(())
@@ -787,24 +651,6 @@ impl Session {
         };
         self.log(now, event)?;
         self.log.sync()
-    }
-
-    /// Ends a language-with-pauses halt: stepping continues from `now`.
-    fn end_speaking_halt(&mut self, now: f64) -> Result<(), StudyError> {
-        let Some(t) = self.training.as_mut() else {
-            return Ok(());
-        };
-        if matches!(t.halt, Some(Halt::Speaking { .. })) {
-            t.halt = None;
-            t.next_step_at = t.next_step_at.max(now);
-            self.log(
-                now,
-                Event::Continued {
-                    reason: "speaking".into(),
-                },
-            )?;
-        }
-        Ok(())
     }
 
     fn ignore(&mut self, now: f64, input: String, reason: &str) -> Result<(), StudyError> {
@@ -834,128 +680,135 @@ impl Session {
 
     /// Steps the environment up to `now` at the step rate, honouring halts and the budget.
     fn advance(&mut self, now: f64) -> Result<(), StudyError> {
-        let dt = 1.0 / self.protocol.step_rate_hz;
-        loop {
-            let Some(t) = self.training.as_mut() else {
-                return Ok(());
-            };
-            if !t.experimenter_paused {
-                t.active_seconds += (now - t.counted_until).max(0.0);
-            }
-            t.counted_until = t.counted_until.max(now);
-            if let Some(Halt::Key { until }) = t.halt
-                && until <= now
-            {
-                t.halt = None;
-                t.next_step_at = t.next_step_at.max(until);
-                self.log(
-                    until,
-                    Event::Continued {
-                        reason: "key-pause".into(),
-                    },
-                )?;
-                continue;
-            }
-            let block = t.block;
-            let (episodes, seconds) = self.budget(block);
-            let t = self.training.as_ref().expect("training");
-            let practice_steps = matches!(block, Block::Practice(_))
-                && self.protocol.practice.unit == PracticeUnit::Steps
-                && t.steps >= u64::from(self.protocol.practice.iterations);
-            let reason = if practice_steps || episodes.is_some_and(|e| t.episode >= e) {
-                Some("episodes")
-            } else if seconds.is_some_and(|s| t.active_seconds >= s) {
-                Some("minutes")
-            } else {
-                None
-            };
-            if let Some(reason) = reason {
-                return self.finish_training(now, reason);
-            }
-            if t.halt.is_some() || t.experimenter_paused || t.next_step_at > now {
-                return Ok(());
-            }
-            let at = t.next_step_at;
-            self.env_step(at)?;
-            if let Some(t) = self.training.as_mut() {
-                t.next_step_at = at + dt;
-            }
+        let Some(t) = self.training.as_mut() else {
+            return Ok(());
+        };
+        let ended = t.advance(now)?;
+        self.log_loop_events(None)?;
+        match ended {
+            Some(reason) => self.finish_training(now, reason),
+            None => Ok(()),
         }
     }
 
-    /// One agent step shown at time `at`.
-    fn env_step(&mut self, at: f64) -> Result<(), StudyError> {
-        let t = self.training.as_mut().expect("training");
-        let obs = t.env.observation();
-        let action = t.learner.act(obs.as_slice())?;
-        t.learner.record_step(obs.as_slice(), action, at)?;
-        let result = t.env.step(action)?;
-        t.learner.on_env_step()?;
-        t.steps += 1;
-        t.episode_return += result.reward;
-        let condition = t.block.logged();
-        let (episode, step) = (t.episode, t.env.elapsed_steps());
-        let done = result.done();
-        let mut ended = None;
-        if done {
-            ended = Some(Event::EpisodeEnded {
-                condition,
-                episode,
-                episode_return: t.episode_return,
-                steps: step,
-                training_seconds: t.active_seconds,
-            });
-            t.episode += 1;
-            t.episode_return = 0.0;
-            let seed = mix(&[t.seed, u64::from(t.episode)]);
-            t.env.reset(seed, None)?;
-        }
-        if let Some(log) = t.practice.as_mut() {
-            log.record_step(at, obs.as_slice(), action);
-        }
-        if let Some(shown) = self.shown.as_mut() {
-            shown.push(ShownStep {
-                condition,
-                time: at,
-                observation: obs.as_slice().to_vec(),
-                action,
-            });
-        }
-        self.log(
-            at,
-            Event::EnvStep {
-                condition,
-                episode,
-                step,
-                observation: obs.as_slice().to_vec(),
-                action,
-                reward: result.reward,
-                done,
-            },
-        )?;
-        if let Some(event) = ended {
-            self.log(at, event)?;
+    /// Logs what the training loop reports; feedback is logged as from `source`.
+    fn log_loop_events(
+        &mut self,
+        source: Option<(FeedbackSource, Option<&str>)>,
+    ) -> Result<(), StudyError> {
+        let Some(t) = self.training.as_mut() else {
+            return Ok(());
+        };
+        let condition = t.block().logged();
+        for event in t.take_events() {
+            let (time, event) = match event {
+                LoopEvent::Step {
+                    time,
+                    episode,
+                    step,
+                    observation,
+                    action,
+                    reward,
+                    done,
+                } => (
+                    time,
+                    Event::EnvStep {
+                        condition,
+                        episode,
+                        step,
+                        observation,
+                        action,
+                        reward,
+                        done,
+                    },
+                ),
+                LoopEvent::EpisodeEnded {
+                    time,
+                    episode,
+                    episode_return,
+                    steps,
+                    training_seconds,
+                } => (
+                    time,
+                    Event::EpisodeEnded {
+                        condition,
+                        episode,
+                        episode_return,
+                        steps,
+                        training_seconds,
+                    },
+                ),
+                LoopEvent::Halted {
+                    time,
+                    reason,
+                    until,
+                } => (time, Event::Halted { reason, until }),
+                LoopEvent::Continued { time, reason } => (time, Event::Continued { reason }),
+                LoopEvent::Feedback {
+                    time,
+                    value,
+                    feedback_time,
+                    step,
+                    credited_pairs,
+                } => {
+                    let (source, transcript) = source.expect("feedback comes from an input");
+                    (
+                        time,
+                        Event::Feedback {
+                            condition,
+                            source,
+                            value,
+                            feedback_time,
+                            step,
+                            transcript: transcript.map(str::to_owned),
+                            credited_pairs,
+                        },
+                    )
+                }
+            };
+            self.log.append(time, event)?;
         }
         Ok(())
     }
 
+    /// Applies a training input to the block and logs what it did.
+    fn train(
+        &mut self,
+        now: f64,
+        input: BlockInput,
+        source: Option<(FeedbackSource, Option<&str>)>,
+        what: String,
+    ) -> Result<(), StudyError> {
+        let t = self.training.as_mut().expect("training");
+        let applied = t.apply(now, input)?;
+        let ended = t.ended();
+        self.log_loop_events(source)?;
+        if let Applied::Ignored(reason) = applied {
+            self.ignore(now, what, reason)?;
+        }
+        match ended {
+            Some(reason) => self.finish_training(now, reason),
+            None => Ok(()),
+        }
+    }
+
     /// Ends the current block: logs it, evaluates a condition's agent, moves on.
-    fn finish_training(&mut self, now: f64, reason: &str) -> Result<(), StudyError> {
-        let t = self.training.take().expect("training");
+    fn finish_training(&mut self, now: f64, reason: EndReason) -> Result<(), StudyError> {
+        let mut t = self.training.take().expect("training");
         self.log(
             now,
             Event::TrainingEnded {
-                condition: t.block.logged(),
-                episodes: t.episode,
-                seconds: t.active_seconds,
-                reason: reason.to_owned(),
+                condition: t.block().logged(),
+                episodes: t.episode(),
+                seconds: t.training_seconds(now),
+                reason,
             },
         )?;
-        if let Some(log) = &t.practice {
-            self.fit_reaction_delay(now, log)?;
+        if matches!(t.block(), Block::Practice(_)) {
+            self.fit_reaction_delay(now, &t)?;
         }
-        if let Block::Condition(condition) = t.block {
-            let returns = self.evaluate(&t)?;
+        if let Block::Condition(condition) = t.block() {
+            let returns = t.evaluate(self.protocol.evaluation.runs)?.returns;
             let mean_return = returns.iter().sum::<f64>() / returns.len() as f64;
             self.log(
                 now,
@@ -974,8 +827,7 @@ impl Session {
 
     /// Measures the participant's reaction delay from practice and logs it, when a
     /// condition's learner is to be fitted to it.
-    fn fit_reaction_delay(&mut self, now: f64, log: &PracticeLog) -> Result<(), StudyError> {
-        let kind = self.protocol.domain.kind();
+    fn fit_reaction_delay(&mut self, now: f64, practice: &TrainingLoop) -> Result<(), StudyError> {
         let wanted = self
             .order
             .iter()
@@ -983,69 +835,15 @@ impl Session {
         if !wanted {
             return Ok(());
         }
-        let oracle = tamer_teacher::simulation::oracle_for(kind).map_err(|e| StudyError::Io {
-            path: self.log.path().to_path_buf(),
-            source: std::io::Error::other(format!("building the {} oracle: {e}", kind.id())),
-        })?;
-        let fit = log.fit(oracle.as_ref());
+        let oracle = tamer_teacher::oracle_for(self.protocol.domain.kind());
+        let fit = practice.practice_fit(oracle.as_ref());
         self.reaction_delay = fit.as_ref().map(|f| f.delay);
         self.log(
             now,
             Event::ReactionDelayFitted {
                 delay: self.reaction_delay,
                 correlation: fit.as_ref().map(|f| f.correlation),
-                events: log.feedback_events(),
-            },
-        )
-        .map(drop)
-    }
-
-    /// The paper's agent score: greedy episodes on fresh environments, their returns.
-    fn evaluate(&self, t: &Training) -> Result<Vec<f64>, StudyError> {
-        let mut env = self.protocol.domain.make()?;
-        let mut returns = Vec::with_capacity(self.protocol.evaluation.runs as usize);
-        for run in 0..self.protocol.evaluation.runs {
-            let mut obs = env.reset(mix(&[t.seed, 0xE7A1, u64::from(run)]), None)?;
-            let mut total = 0.0;
-            loop {
-                let action = t.learner.greedy_action(obs.as_slice())?;
-                let step = env.step(action)?;
-                total += step.reward;
-                obs = step.observation;
-                if step.done() {
-                    break;
-                }
-            }
-            returns.push(total);
-        }
-        Ok(returns)
-    }
-
-    fn feedback(
-        &mut self,
-        now: f64,
-        source: FeedbackSource,
-        value: f64,
-        time: f64,
-        transcript: Option<String>,
-    ) -> Result<(), StudyError> {
-        let t = self.training.as_mut().expect("training");
-        let event = FeedbackEvent { value, time };
-        let report = t.learner.give_feedback(event)?;
-        if let Some(log) = t.practice.as_mut() {
-            log.record_feedback(event);
-        }
-        let (condition, step) = (t.block.logged(), t.steps);
-        self.log(
-            now,
-            Event::Feedback {
-                condition,
-                source,
-                value,
-                feedback_time: time,
-                step,
-                transcript,
-                credited_pairs: report.credited_pairs,
+                events: practice.practice_feedback_events(),
             },
         )
         .map(drop)
@@ -1098,8 +896,8 @@ impl Session {
         let t = self.training.as_ref();
         let status = match t {
             None => Status::NotTraining,
-            Some(t) if t.experimenter_paused => Status::PausedByExperimenter,
-            Some(t) => match t.halt {
+            Some(t) if t.experimenter_paused() => Status::PausedByExperimenter,
+            Some(t) => match t.halt() {
                 Some(Halt::Key { until }) => Status::PausedAfterKey { until },
                 Some(Halt::Speaking { since }) => Status::PausedWhileSpeaking { since },
                 None => Status::Running,
@@ -1108,23 +906,16 @@ impl Session {
         let (episodes, time_left) = match t {
             None => (None, None),
             Some(t) => {
-                let (e, s) = self.budget(t.block);
-                let pending = if t.experimenter_paused {
-                    0.0
-                } else {
-                    (self.time(clock) - t.counted_until).max(0.0)
-                };
-                (
-                    Some((t.episode, e)),
-                    s.map(|s| (s - t.active_seconds - pending).max(0.0)),
-                )
+                let (e, s) = self.budget(t.block());
+                let used = t.training_seconds(self.time(clock));
+                (Some((t.episode(), e)), s.map(|s| (s - used).max(0.0)))
             }
         };
         View {
             screen,
             stage: (self.current.min(self.stages.len()), self.stages.len()),
             status,
-            snapshot: t.map(|t| t.env.snapshot()),
+            snapshot: t.map(TrainingLoop::snapshot),
             last_utterance: self.last_utterance.as_ref().map(|(s, v)| (s.as_str(), *v)),
             episodes,
             time_left,
@@ -1143,55 +934,54 @@ pub fn step(session: &mut Session, input: Input, clock: &dyn Clock) -> Result<()
         return Ok(());
     }
     let now = session.time(clock);
-    let offset = session.time_offset;
-    let input = match input {
-        Input::Utterance(u) => Input::Utterance(match u {
-            UtteranceEvent::SpeechStarted { onset } => UtteranceEvent::SpeechStarted {
-                onset: onset + offset,
-            },
-            UtteranceEvent::Scored {
-                transcript,
-                score,
-                onset,
-                end,
-            } => UtteranceEvent::Scored {
-                transcript,
-                score,
-                onset: onset + offset,
-                end: end + offset,
-            },
-            UtteranceEvent::Discarded { onset, end, reason } => UtteranceEvent::Discarded {
-                onset: onset + offset,
-                end: end + offset,
-                reason,
-            },
-        }),
-        other => other,
-    };
     session.advance(now)?;
-    if let Input::Experimenter(command) = &input {
-        return experimenter(session, *command, now);
+    match input {
+        Input::Tick => Ok(()),
+        Input::Experimenter(command) => session.on_experimenter(now, command),
+        Input::Key(key) => session.on_key(now, key),
+        Input::Utterance(u) => session.on_utterance(now, u.shifted(session.time_offset)),
+        Input::Consent(yes) => session.on_consent(now, yes),
+        Input::Continue => session.on_continue(now),
+        Input::Answers(answers) => session.on_answers(now, answers),
     }
-    let stage = session.stages[session.current].clone();
-    match (stage, input) {
-        (_, Input::Tick) => Ok(()),
-        (Stage::Welcome, Input::Consent(true)) => session.complete_stage(now),
-        (Stage::Welcome, Input::Consent(false)) => session.end(now, Outcome::ConsentDeclined),
-        (Stage::Instructions(_), Input::Continue) => session.complete_stage(now),
-        (Stage::Debrief, Input::Continue) => {
-            let stage = session.current;
-            session.log(now, Event::StageCompleted { stage })?;
-            session.end(now, Outcome::Finished)
+}
+
+impl Session {
+    fn stage(&self) -> &Stage {
+        &self.stages[self.current]
+    }
+
+    fn on_consent(&mut self, now: f64, yes: bool) -> Result<(), StudyError> {
+        match (self.stage(), yes) {
+            (Stage::Welcome, true) => self.complete_stage(now),
+            (Stage::Welcome, false) => self.end(now, Outcome::ConsentDeclined),
+            _ => self.ignore(now, format!("Consent({yes})"), "not used on this screen"),
         }
-        (
-            Stage::Questionnaire {
-                instrument,
-                condition,
-            },
-            Input::Answers(answers),
-        ) => match session.instruments[&instrument].score(&answers) {
+    }
+
+    fn on_continue(&mut self, now: f64) -> Result<(), StudyError> {
+        match self.stage() {
+            Stage::Instructions(_) => self.complete_stage(now),
+            Stage::Debrief => {
+                let stage = self.current;
+                self.log(now, Event::StageCompleted { stage })?;
+                self.end(now, Outcome::Finished)
+            }
+            _ => self.ignore(now, "Continue".into(), "not used on this screen"),
+        }
+    }
+
+    fn on_answers(&mut self, now: f64, answers: Answers) -> Result<(), StudyError> {
+        let Stage::Questionnaire {
+            instrument,
+            condition,
+        } = self.stage().clone()
+        else {
+            return self.ignore(now, "answers".into(), "not used on this screen");
+        };
+        match self.instruments[&instrument].score(&answers) {
             Ok(scores) => {
-                session.log(
+                self.log(
                     now,
                     Event::Questionnaire {
                         instrument,
@@ -1200,178 +990,97 @@ pub fn step(session: &mut Session, input: Input, clock: &dyn Clock) -> Result<()
                         scores,
                     },
                 )?;
-                session.complete_stage(now)
+                self.complete_stage(now)
             }
             Err(e @ QuestionnaireError::Answers { .. }) => {
                 let problems = e.to_string();
-                session.log(
+                self.log(
                     now,
                     Event::AnswersRejected {
                         instrument,
                         problems: problems.clone(),
                     },
                 )?;
-                session.problems = Some(problems);
+                self.problems = Some(problems);
                 Ok(())
             }
             Err(e) => Err(e.into()),
-        },
-        (Stage::Training(block), Input::Key(key)) => {
-            session.log(now, Event::Key { key: key.clone() })?;
-            let c = block.condition();
-            if c.spoken() {
-                return session.ignore(
-                    now,
-                    format!("key {key}"),
-                    "keys give no feedback in a spoken condition",
-                );
-            }
-            let Some(&value) = session.protocol.keys.get(&key) else {
-                return session.ignore(
-                    now,
-                    format!("key {key}"),
-                    "not a feedback key in this protocol",
-                );
-            };
-            session.feedback(now, FeedbackSource::Key, value, now, None)?;
-            let pause = session.protocol.pauses.key_pause_seconds;
-            if c.pauses() && pause > 0.0 {
-                let until = now + pause;
-                let t = session.training.as_mut().expect("training");
-                t.halt = Some(Halt::Key { until });
-                session.log(
-                    now,
-                    Event::Halted {
-                        reason: "key-pause".into(),
-                        until: Some(until),
-                    },
-                )?;
-            }
-            Ok(())
-        }
-        (Stage::Training(block), Input::Utterance(u)) => {
-            let c = block.condition();
-            match u {
-                UtteranceEvent::SpeechStarted { onset } => {
-                    session.log(now, Event::SpeechStarted { onset })?;
-                    if c.spoken() && c.pauses() {
-                        let t = session.training.as_mut().expect("training");
-                        if t.halt.is_none() {
-                            t.halt = Some(Halt::Speaking { since: onset });
-                            session.log(
-                                now,
-                                Event::Halted {
-                                    reason: "speaking".into(),
-                                    until: None,
-                                },
-                            )?;
-                        }
-                    }
-                    Ok(())
-                }
-                UtteranceEvent::Discarded { onset, end, reason } => {
-                    session.log(now, Event::UtteranceDiscarded { onset, end, reason })?;
-                    session.end_speaking_halt(now)?;
-                    session.advance(now)
-                }
-                UtteranceEvent::Scored {
-                    transcript,
-                    score,
-                    onset,
-                    end,
-                } => {
-                    session.log(
-                        now,
-                        Event::UtteranceScored {
-                            transcript: transcript.clone(),
-                            score,
-                            onset,
-                            end,
-                        },
-                    )?;
-                    if !c.spoken() {
-                        return session.ignore(
-                            now,
-                            "utterance".into(),
-                            "speech gives no feedback in a key condition",
-                        );
-                    }
-                    if !score.is_finite() {
-                        return session.ignore(
-                            now,
-                            "utterance".into(),
-                            "the utterance's score is not a number",
-                        );
-                    }
-                    let value = score.clamp(-2.0, 2.0);
-                    session.last_utterance = Some((transcript.clone(), value));
-                    session.feedback(
-                        now,
-                        FeedbackSource::Speech,
-                        value,
-                        onset,
-                        Some(transcript),
-                    )?;
-                    session.end_speaking_halt(now)?;
-                    session.advance(now)
-                }
-            }
-        }
-        (_, input) => {
-            let what = match input {
-                Input::Answers(_) => "answers".to_owned(),
-                other => format!("{other:?}"),
-            };
-            session.ignore(now, what, "not used on this screen")
         }
     }
-}
 
-fn experimenter(
-    session: &mut Session,
-    command: ExperimenterCommand,
-    now: f64,
-) -> Result<(), StudyError> {
-    session.log(
-        now,
-        Event::Experimenter {
-            command: format!("{command:?}"),
-        },
-    )?;
-    match command {
-        ExperimenterCommand::Abort => session.end(now, Outcome::Aborted),
-        ExperimenterCommand::Pause | ExperimenterCommand::Resume => {
-            let pause = command == ExperimenterCommand::Pause;
-            let Some(t) = session.training.as_mut() else {
-                return Ok(());
-            };
-            if t.experimenter_paused == pause {
-                return Ok(());
-            }
-            t.experimenter_paused = pause;
-            if !pause {
-                t.next_step_at = t.next_step_at.max(now);
-            }
-            let reason = "experimenter".to_owned();
-            session.log(
-                now,
-                if pause {
-                    Event::Halted {
-                        reason,
-                        until: None,
-                    }
-                } else {
-                    Event::Continued { reason }
-                },
-            )?;
-            session.advance(now)
+    fn on_key(&mut self, now: f64, key: String) -> Result<(), StudyError> {
+        if self.training.is_none() {
+            return self.ignore(now, format!("Key({key:?})"), "not used on this screen");
         }
-        ExperimenterCommand::SkipToQuestionnaire => {
-            if session.training.is_some() {
-                session.finish_training(now, "experimenter")
-            } else {
-                Ok(())
+        self.log(now, Event::Key { key: key.clone() })?;
+        let what = format!("key {key}");
+        self.train(
+            now,
+            BlockInput::Key(key),
+            Some((FeedbackSource::Key, None)),
+            what,
+        )
+    }
+
+    fn on_utterance(&mut self, now: f64, u: UtteranceEvent) -> Result<(), StudyError> {
+        if self.training.is_none() {
+            return self.ignore(now, format!("Utterance({u:?})"), "not used on this screen");
+        }
+        let event = match &u {
+            UtteranceEvent::SpeechStarted { onset } => Event::SpeechStarted { onset: *onset },
+            UtteranceEvent::Discarded { onset, end, reason } => Event::UtteranceDiscarded {
+                onset: *onset,
+                end: *end,
+                reason: reason.clone(),
+            },
+            UtteranceEvent::Scored {
+                transcript,
+                score,
+                onset,
+                end,
+            } => Event::UtteranceScored {
+                transcript: transcript.clone(),
+                score: *score,
+                onset: *onset,
+                end: *end,
+            },
+        };
+        self.log(now, event)?;
+        let transcript = match &u {
+            UtteranceEvent::Scored {
+                transcript, score, ..
+            } => {
+                let spoken = self
+                    .training
+                    .as_ref()
+                    .is_some_and(|t| t.block().condition().spoken());
+                if spoken && score.is_finite() {
+                    self.last_utterance = Some((transcript.clone(), score.clamp(-2.0, 2.0)));
+                }
+                Some(transcript.clone())
             }
+            _ => None,
+        };
+        self.train(
+            now,
+            BlockInput::Utterance(u),
+            Some((FeedbackSource::Speech, transcript.as_deref())),
+            "utterance".into(),
+        )
+    }
+
+    fn on_experimenter(
+        &mut self,
+        now: f64,
+        command: ExperimenterCommand,
+    ) -> Result<(), StudyError> {
+        self.log(now, Event::Experimenter { command })?;
+        match command {
+            ExperimenterCommand::Abort => self.end(now, Outcome::Aborted),
+            _ if self.training.is_some() => {
+                self.train(now, BlockInput::Experimenter(command), None, String::new())
+            }
+            _ => Ok(()),
         }
     }
 }

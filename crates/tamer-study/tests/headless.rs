@@ -25,7 +25,7 @@ fn the_shipped_scripts_load_with_their_recordings() {
     ] {
         let p = Protocol::load(protocols_dir().join(protocol)).unwrap();
         let s = Script::load(protocols_dir().join("scripts").join(script), &p).unwrap();
-        assert!(s.plays_speech(), "{script}");
+        assert!(s.needs_speech(), "{script}");
     }
 }
 
@@ -58,9 +58,9 @@ fn bad_scripts_name_the_field() {
     );
     let err = message(serde_json::json!({"answers_after": {"keys": {}}}));
     assert!(err.contains("answers_after.keys"), "{err}");
-    let err = message(serde_json::json!({"tick": 0.1}));
+    let err = message(serde_json::json!({"scoring": 0.1}));
     assert!(
-        err.contains("tick_seconds"),
+        err.contains("scoring_seconds"),
         "unknown fields list the known ones: {err}"
     );
     let err = message(serde_json::json!({"blocks": {"default": {"events": [

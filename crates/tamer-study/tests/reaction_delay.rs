@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use tamer_env::EnvKind;
 use tamer_study::{Event, Protocol, Script, Session, VirtualClock, read_log, run_script};
-use tamer_teacher::simulation::oracle_for;
+use tamer_teacher::oracle_for;
 
 fn protocols_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols")
@@ -38,7 +38,7 @@ fn run(person: &str) -> (Option<f64>, Vec<usize>, Vec<usize>) {
         Script::from_json(&script.to_string(), &dir.path().join("s.json"), &protocol).unwrap();
     let mut clock = VirtualClock::starting_at(0.0);
     let mut session = Session::start(protocol, dir.path(), "P01", &clock).unwrap();
-    let oracle = oracle_for(EnvKind::MountainCar).unwrap();
+    let oracle = oracle_for(EnvKind::MountainCar);
     run_script(
         &mut session,
         &mut clock,

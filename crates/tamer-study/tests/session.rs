@@ -318,12 +318,13 @@ fn resume_in_training_restores_the_learner_after_the_last_episode() {
         other => panic!("{other:#?}"),
     }
     // The session clock goes on from the last logged time, and the budget from the training
-    // time at the end of episode 1: its last step (due at 3.9 s) was taken on the 10 ms tick
-    // at 3.91 s, so 60 - 3.91 = 56.09 s were left, and 55.09 s one second later.
+    // time at the end of episode 1: its last step, due at 3.9 s, was taken on the 10 ms tick
+    // at 3.9 s (the loop counts whole microseconds), so 60 - 3.9 = 56.1 s were left, and
+    // 55.1 s one second later.
     run_until(&mut s, &mut later, 1.0);
     assert!((s.time(&later) - (last_time + 1.0)).abs() < 1e-9);
     let left = s.view(&later).time_left.unwrap();
-    assert!((left - 55.09).abs() < 1e-6, "{left}");
+    assert!((left - 55.1).abs() < 1e-6, "{left}");
     // The cut-off half episode (steps after the second episode end) is superseded.
     let all = records(&s);
     let gone = tamer_study::superseded(&all);

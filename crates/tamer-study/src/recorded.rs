@@ -1,0 +1,189 @@
+//! Recorded speech as the study hears it: a recording through the capture pipeline (the
+//! voice detector, or push-to-talk), then Whisper and the sentiment model. Headless
+//! scripts play their WAV files this way, and [`RecordedSpeech`] lets a simulated speaker
+//! say the phrase bank's phrases from their recordings.
+
+use crate::session::UtteranceEvent;
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use tamer_audio::{
+    Audio16k, CaptureEvent, CapturePipeline, SAMPLE_RATE, SegmentMode, Utterance, VadEvent,
+};
+use tamer_speech::{SpeechError, SpeechPipeline};
+use tamer_teacher::{PhraseBank, Utterance as Phrase};
+use tamer_training::{Micros, SpeechSeam, Spoken, micros};
+
+/// What the capture pipeline reports of a recording.
+pub(crate) enum Heard {
+    /// The detector is sure speech started at this onset.
+    Started(f64),
+    /// The detector closed an utterance.
+    Closed(Utterance),
+}
+
+/// Runs a recording through the capture pipeline as if heard from `start` on, and returns
+/// what it reports when: the speech onset as soon as the detector is sure, and each
+/// finished utterance when the detector closes it. With push-to-talk the participant
+/// holds the key for the whole recording.
+pub(crate) fn capture(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(f64, Heard)> {
+    let mut pipeline =
+        CapturePipeline::new(SAMPLE_RATE, 1, mode, start).expect("16 kHz mono is supported");
+    let mut events = Vec::new();
+    pipeline.press(start, &mut events);
+    for chunk in audio.samples.chunks((SAMPLE_RATE / 100) as usize) {
+        pipeline.push(chunk, &mut events);
+    }
+    pipeline.release(start + audio.duration(), &mut events);
+    pipeline.finish(&mut events);
+    events
+        .into_iter()
+        .filter_map(|e| match e {
+            CaptureEvent::Speech(VadEvent::SpeechStarted { onset, detected_at }) => {
+                Some((detected_at, Heard::Started(onset)))
+            }
+            CaptureEvent::Speech(VadEvent::Utterance(u)) => Some((u.emitted_at, Heard::Closed(u))),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Identifies an utterance by its samples (for reusing its transcript).
+pub(crate) fn samples_key(samples: &[f32]) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    samples.len().hash(&mut h);
+    for x in samples {
+        x.to_bits().hash(&mut h);
+    }
+    h.finish()
+}
+
+/// What the session hears of an utterance the speech pipeline handled: scored, or
+/// discarded (no words; a runaway decode). Other failures are errors.
+pub fn utterance_event(
+    result: Result<Option<(String, f64)>, SpeechError>,
+    onset: f64,
+    end: f64,
+) -> Result<UtteranceEvent, SpeechError> {
+    match result {
+        Ok(Some((transcript, score))) => Ok(UtteranceEvent::Scored {
+            transcript,
+            score,
+            onset,
+            end,
+        }),
+        Ok(None) => Ok(UtteranceEvent::Discarded {
+            onset,
+            end,
+            reason: "no words".into(),
+        }),
+        Err(e @ SpeechError::Runaway { .. }) => Ok(UtteranceEvent::Discarded {
+            onset,
+            end,
+            reason: e.to_string(),
+        }),
+        Err(e) => Err(e),
+    }
+}
+
+/// A simulated speaker's phrases, played from the bank's recordings through the capture
+/// pipeline, Whisper and the sentiment model. Shared by every worker of a sweep; each
+/// distinct utterance is transcribed once (greedy Whisper and the scorer are
+/// deterministic).
+#[derive(Clone)]
+pub struct RecordedSpeech {
+    pipeline: Arc<Mutex<SpeechPipeline>>,
+    clips: Arc<HashMap<String, Audio16k>>,
+    heard: Arc<Mutex<HashMap<u64, Option<(String, f64)>>>>,
+    /// Silence before the speech in each clip, seconds.
+    lead: f64,
+    mode: SegmentMode,
+    scoring_seconds: f64,
+}
+
+impl RecordedSpeech {
+    /// Loads the recording of every phrase of `bank` from `dir` (the bank says how far
+    /// into its clip each phrase's speech starts). Scores arrive `scoring_seconds` after
+    /// the detector closes an utterance.
+    pub fn load(
+        bank: &PhraseBank,
+        dir: &Path,
+        pipeline: SpeechPipeline,
+        mode: SegmentMode,
+        scoring_seconds: f64,
+    ) -> Result<Self, String> {
+        let no_clips = || "the phrase bank has no recordings: run scripts/make-phrase-clips.sh";
+        let lead = bank.clips().ok_or_else(no_clips)?.speech_starts_at;
+        let mut clips = HashMap::new();
+        for phrase in bank.phrases() {
+            let Some(file) = &phrase.clip else {
+                return Err(format!(
+                    "the phrase \"{}\" has no recording: run scripts/make-phrase-clips.sh",
+                    phrase.text
+                ));
+            };
+            let path = dir.join(file);
+            let audio = tamer_audio::load_wav(&path).map_err(|e| format!("{e}"))?;
+            clips.insert(phrase.text.clone(), audio);
+        }
+        Ok(Self {
+            pipeline: Arc::new(Mutex::new(pipeline)),
+            clips: Arc::new(clips),
+            heard: Arc::new(Mutex::new(HashMap::new())),
+            lead,
+            mode,
+            scoring_seconds,
+        })
+    }
+
+    /// Transcribes and scores a detected utterance, once per distinct utterance.
+    fn hear(&self, u: &Utterance) -> Result<UtteranceEvent, String> {
+        let key = samples_key(&u.samples);
+        let known = self.heard.lock().expect("not poisoned").get(&key).cloned();
+        let result = match known {
+            Some(known) => Ok(known),
+            None => {
+                let result = self
+                    .pipeline
+                    .lock()
+                    .expect("not poisoned")
+                    .feedback(u)
+                    .map(|f| f.map(|f| (f.transcript, f.score)));
+                if let Ok(known) = &result {
+                    self.heard
+                        .lock()
+                        .expect("not poisoned")
+                        .insert(key, known.clone());
+                }
+                result
+            }
+        };
+        utterance_event(result, u.onset, u.end).map_err(|e| e.to_string())
+    }
+}
+
+impl SpeechSeam for RecordedSpeech {
+    fn speak(&mut self, phrase: &Phrase, _rating: i8) -> Result<Spoken, String> {
+        let audio = self
+            .clips
+            .get(&phrase.text)
+            .ok_or_else(|| format!("no recording of \"{}\"", phrase.text))?;
+        let start = phrase.onset - self.lead;
+        let mut inputs: Vec<(Micros, UtteranceEvent)> = Vec::new();
+        for (at, heard) in capture(audio, start, &self.mode) {
+            match heard {
+                Heard::Started(onset) => {
+                    inputs.push((micros(at), UtteranceEvent::SpeechStarted { onset }));
+                }
+                Heard::Closed(u) => {
+                    inputs.push((micros(at + self.scoring_seconds), self.hear(&u)?));
+                }
+            }
+        }
+        Ok(Spoken {
+            end: micros(phrase.end),
+            inputs,
+        })
+    }
+}
