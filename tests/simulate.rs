@@ -202,3 +202,130 @@ fn bad_input_is_refused_with_a_message_naming_it() {
     assert!(message.contains("noise.c"), "{message}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `simulate` with `args`, its raw stdout.
+fn simulate_raw(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .arg("simulate")
+        .args(args)
+        .output()
+        .expect("tamer-lab runs");
+    assert!(
+        out.status.success(),
+        "simulate {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+const SMALL_SPOKEN_RUN: &[&str] = &[
+    "--condition",
+    "nlp-pauses",
+    "--scorer",
+    "bank",
+    "--seeds",
+    "4",
+    "--practice-episodes",
+    "3",
+    "--train-episodes",
+    "2",
+    "--eval-episodes",
+    "5",
+    "--curve-episodes",
+    "2",
+    "--json",
+];
+
+#[test]
+fn results_do_not_depend_on_how_many_seeds_run_at_once() {
+    let one = simulate_raw(&[SMALL_SPOKEN_RUN, &["--jobs", "1"]].concat());
+    let three = simulate_raw(&[SMALL_SPOKEN_RUN, &["--jobs", "3"]].concat());
+    assert_eq!(one, three);
+    let v: serde_json::Value = serde_json::from_str(&one).unwrap();
+    let seeds: Vec<u64> = v["per_seed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["seed"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seeds, [0, 1, 2, 3]);
+    // The spoken run states how the speech reached the learner: the bank's ratings, the
+    // detector's 0.1 s onset report and 0.5 s close, and the 0.3 s scoring time.
+    assert_eq!(v["speech"]["path"], "modelled");
+    assert_eq!(v["speech"]["scorer"], "bank");
+    assert_eq!(v["speech"]["timing"]["onset_report_seconds"], 0.1);
+    assert_eq!(v["speech"]["timing"]["close_seconds"], 0.5);
+    assert_eq!(v["speech"]["timing"]["scoring_seconds"], 0.3);
+}
+
+#[test]
+fn shards_merged_print_exactly_what_the_unsharded_run_prints() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    for shard in ["0/3", "1/3", "2/3"] {
+        let printed = simulate_raw(&[SMALL_SPOKEN_RUN, &["--shard", shard, "--out", out]].concat());
+        assert_eq!(printed, "", "a shard prints nothing");
+    }
+    let mut files: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(
+        files,
+        ["seed-0.json", "seed-1.json", "seed-2.json", "seed-3.json"]
+    );
+    let merged = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(["simulate", "merge", out, "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        merged.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merged.stderr)
+    );
+    assert_eq!(
+        String::from_utf8(merged.stdout).unwrap(),
+        simulate_raw(SMALL_SPOKEN_RUN)
+    );
+    // A missing shard is named, not silently left out.
+    std::fs::remove_file(dir.path().join("seed-2.json")).unwrap();
+    let partial = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(["simulate", "merge", out])
+        .output()
+        .unwrap();
+    assert!(!partial.status.success());
+    let message = String::from_utf8_lossy(&partial.stderr);
+    assert!(message.contains("seeds [2] have no file"), "{message}");
+}
+
+#[test]
+fn a_protocol_gives_the_simulation_its_settings() {
+    let protocol = concat!(env!("CARGO_MANIFEST_DIR"), "/study_protocols/reach.json");
+    let v = simulate(&[
+        "--protocol",
+        protocol,
+        "--condition",
+        "deep-tamer",
+        "--seeds",
+        "1",
+        "--train-episodes",
+        "2",
+        "--eval-episodes",
+        "3",
+        "--curve-episodes",
+        "0",
+    ]);
+    assert_eq!(v["env"], "reach");
+    assert_eq!(v["protocol"], protocol);
+    // The arm's protocol runs at 4 steps/s: two 50-step episodes end with the 100th step,
+    // shown 99 x 0.25 = 24.75 s after the first.
+    let seconds = v["per_seed"][0]["training_seconds"].as_f64().unwrap();
+    assert_eq!(seconds, 24.75);
+    let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(["simulate", "--protocol", protocol, "--env", "mountain-car"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot be used with"));
+}

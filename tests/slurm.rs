@@ -114,40 +114,6 @@ impl Drop for Cluster {
     }
 }
 
-/// `text` with the number after each `"wall_seconds":` replaced by `_`: how long a seed took
-/// on the clock is the one thing two runs of the same seed do not share.
-fn without_wall_times(text: &str) -> String {
-    const KEY: &str = "\"wall_seconds\":";
-    let mut out = String::with_capacity(text.len());
-    let mut rest = text;
-    while let Some(at) = rest.find(KEY) {
-        let (head, tail) = rest.split_at(at + KEY.len());
-        out.push_str(head);
-        let spaces = tail.len() - tail.trim_start().len();
-        out.push_str(&tail[..spaces]);
-        let value = tail[spaces..]
-            .find(|c: char| !(c.is_ascii_digit() || "+-.eE".contains(c)))
-            .unwrap_or(tail.len() - spaces);
-        out.push('_');
-        rest = &tail[spaces + value..];
-    }
-    out.push_str(rest);
-    out
-}
-
-#[test]
-fn wall_times_are_blanked_and_nothing_else() {
-    let json = "{\n  \"seed\": 3,\n  \"wall_seconds\": 1.2345e-1,\n  \"x\": -2\n}";
-    assert_eq!(
-        without_wall_times(json),
-        "{\n  \"seed\": 3,\n  \"wall_seconds\": _,\n  \"x\": -2\n}"
-    );
-    assert_eq!(
-        without_wall_times("\"wall_seconds\":17"),
-        "\"wall_seconds\":_"
-    );
-}
-
 #[test]
 fn a_sweep_of_three_slurm_array_shards_merges_to_what_the_unsharded_simulate_prints() {
     let missing = missing_slurm_programs();
@@ -234,8 +200,7 @@ fn a_sweep_of_three_slurm_array_shards_merges_to_what_the_unsharded_simulate_pri
         .collect();
     assert_eq!(seeds, [0, 1, 2, 3, 4, 5]);
     assert_eq!(
-        without_wall_times(&merged),
-        without_wall_times(&local),
+        merged, local,
         "the merged sweep differs from the unsharded run"
     );
 }

@@ -1,25 +1,40 @@
 //! `tamer-lab simulate`: train learners with simulated teachers at full speed on a
 //! virtual clock, evaluate them greedily, and report (text or `--json`), with a CSV
-//! learning curve and a PNG plot of return against feedback events.
+//! learning curve and a PNG plot of return against feedback events. Each seed is a study
+//! block with a simulated person in the chair (`tamer-training`): the same loop, seeds,
+//! key presses and speech timing as `tamer-lab study run` with a scripted teacher.
+//! Seeds run in parallel (`--jobs`), or in shards on several machines (`--shard`, then
+//! `simulate merge`).
 
 use anyhow::{Context, bail};
-use clap::Args;
+use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use tamer_env::EnvKind;
+use std::sync::{Arc, Mutex};
+use tamer_env::{Domain, EnvKind};
 use tamer_learner::{Condition, LearnerConfig};
-use tamer_teacher::simulation::{
-    Modality, Pauses, SeedResult, SimulationConfig, oracle_for, run_seed, teaching_step_seconds,
+use tamer_teacher::{BankRatingScorer, Oracle, PersonModel, PhraseBank, SentimentScorer};
+use tamer_training::simulation::{
+    SeamFactory, SeedResult, SimulationConfig, channel_condition, run_seed, teaching_step_seconds,
 };
-use tamer_teacher::{Oracle, PersonModel};
+use tamer_training::{Budget, ModelledSpeech, SpeechSeam, SpeechTiming};
 
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct SimulateArgs {
-    /// Environment: mountain-car or reach.
-    #[arg(long, default_value = "mountain-car")]
-    env: EnvKind,
+    #[command(subcommand)]
+    command: Option<SimulateCommand>,
+    /// Environment: mountain-car (the default) or reach.
+    #[arg(long, conflicts_with = "protocol")]
+    env: Option<EnvKind>,
+    /// A study protocol to take the environment, pace, keys, pauses, practice, training
+    /// budget, seed and the condition's learner from, so that a simulated condition is
+    /// exactly that protocol's (seed S is its participant S).
+    #[arg(long, conflicts_with_all = ["env", "step_seconds", "key_pause_seconds"])]
+    protocol: Option<PathBuf>,
     /// Study condition, which picks the learner preset and whether the agent halts for
     /// feedback: deep-tamer, deep-tamer-pauses (halts after each key press), nlp,
     /// nlp-pauses (halts while the teacher speaks).
@@ -36,9 +51,10 @@ pub struct SimulateArgs {
     /// is measured in them, on a throw-away learner (10: the paper's practice).
     #[arg(long, default_value_t = 10)]
     practice_episodes: u32,
-    /// Training episodes per seed (0 evaluates the untrained learner).
-    #[arg(long, default_value_t = 20)]
-    train_episodes: u32,
+    /// Training episodes per seed (0 evaluates the untrained learner; default 20, or the
+    /// protocol's training budget).
+    #[arg(long)]
+    train_episodes: Option<u32>,
     /// Greedy evaluation episodes per seed (100: Gym's "solved" test).
     #[arg(long, default_value_t = 100)]
     eval_episodes: u32,
@@ -51,10 +67,10 @@ pub struct SimulateArgs {
     /// The first seed.
     #[arg(long, default_value_t = 0)]
     first_seed: u64,
-    /// Seconds the agent halts after a key press in the pause conditions (the shipped
-    /// protocols' `pauses.key_pause_seconds`).
-    #[arg(long, default_value_t = 2.0)]
-    key_pause_seconds: f64,
+    /// Seconds the agent halts after a key press in the pause conditions (default 2, the
+    /// shipped protocols' `pauses.key_pause_seconds`).
+    #[arg(long)]
+    key_pause_seconds: Option<f64>,
     /// Virtual seconds per environment step (default: the pace the shipped protocol
     /// shows the environment at, 0.1 for MountainCar and 0.25 for the arm).
     #[arg(long)]
@@ -73,6 +89,60 @@ pub struct SimulateArgs {
     /// protocol's `learner`.
     #[arg(long)]
     print_learner: bool,
+    /// What scores the spoken teacher's phrases: the installed sentiment model (as the
+    /// study does), or the phrase bank's own rating (a listener that understands
+    /// perfectly; needs no models).
+    #[arg(long, value_enum, default_value = "model")]
+    scorer: Scorer,
+    /// How the spoken teacher's phrases reach the learner: `modelled` (the text scored by
+    /// --scorer, heard on the voice detector's timing plus --scoring-seconds) or
+    /// `recorded` (each phrase's recording in --clips through the voice detector, Whisper
+    /// and the sentiment model, as the study hears a participant; slow, for a few seeds).
+    #[arg(long, value_enum, default_value = "modelled")]
+    speech: SpeechPath,
+    /// The folder of the phrase bank's recordings (default: the bank's own,
+    /// assets/audio/phrases, which `scripts/make-phrase-clips.sh` makes).
+    #[arg(long)]
+    clips: Option<PathBuf>,
+    /// Seconds from the voice detector closing an utterance to its score (Whisper and the
+    /// sentiment model; the headless study scripts' `scoring_seconds`).
+    #[arg(long, default_value_t = 0.3)]
+    scoring_seconds: f64,
+    /// Seconds per spoken word: how long the simulated speaker's phrases last.
+    #[arg(long, default_value_t = 0.35)]
+    seconds_per_word: f64,
+    /// Quiet seconds the simulated speaker leaves after a phrase before the next.
+    #[arg(long, default_value_t = 0.0)]
+    min_gap_seconds: f64,
+    /// Where the models are (default: TAMER_LAB_MODELS, else ./models).
+    #[arg(long)]
+    models_dir: Option<PathBuf>,
+    /// Seeds run at once (default: one per core). Results do not depend on it.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run only shard I of N (0 <= I < N): the seeds s with (s - first seed) mod N = I,
+    /// each written to --out as seed-S.json; `simulate merge` reports them together.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Directory for learning_curve.csv, learning_curve.png and one seed-S.json per seed.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+enum SimulateCommand {
+    /// Report a sharded run from its seed files, exactly as the unsharded run reports.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Args)]
+struct MergeArgs {
+    /// Folders holding the shards' seed-S.json files.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -118,7 +188,6 @@ struct SeedSummary {
     eval_std_return: f64,
     agent_score: f64,
     success_rate: Option<f64>,
-    wall_seconds: f64,
 }
 
 /// The ablation's learner variants: the paper's two additions, alone and together.
@@ -141,22 +210,177 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
     ]
 }
 
+/// A seed file's contents: what was run, and that seed's result for every group.
+#[derive(Serialize, Deserialize)]
+struct SeedFile {
+    run: RunHeader,
+    seed: u64,
+    groups: Vec<SeedResult>,
+}
+
+/// What a run was asked to do: everything its report prints besides the results.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct RunHeader {
+    env: EnvKind,
+    /// The protocol the settings came from.
+    protocol: Option<String>,
+    condition: Condition,
+    modality: Modality,
+    ablation: bool,
+    train: Budget,
+    eval_episodes: u32,
+    first_seed: u64,
+    seeds: u64,
+    /// Variant and teacher of each group, in order.
+    groups: Vec<(String, String)>,
+    /// How spoken phrases reach the learner (None: keys).
+    speech: Option<SpeechSettings>,
+}
+
+/// How the simulated speaker is heard.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct SpeechSettings {
+    path: SpeechPath,
+    scorer: Scorer,
+    seconds_per_word: f64,
+    timing: SpeechTiming,
+}
+
+/// How the teacher gives feedback.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum Modality {
+    Keys,
+    Speech,
+}
+
+/// How a spoken phrase reaches the learner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeechPath {
+    /// Its text, scored, on the speech path's timing.
+    Modelled,
+    /// Its recording through the voice detector, Whisper and the sentiment model.
+    Recorded,
+}
+
+/// What scores a spoken phrase.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Scorer {
+    /// The installed sentiment model, as the study scores speech.
+    Model,
+    /// The phrase bank's own rating: a listener that understands perfectly.
+    Bank,
+}
+
+/// The installed sentiment model shared by every worker, each phrase scored once.
+struct SharedModel(Arc<Mutex<(tamer_sentiment::SentimentScorer, HashMap<String, f64>)>>);
+
+impl SentimentScorer for SharedModel {
+    fn score(&mut self, text: &str) -> Result<f64, String> {
+        let mut guard = self
+            .0
+            .lock()
+            .map_err(|_| "the scorer panicked".to_string())?;
+        let (model, known) = &mut *guard;
+        if let Some(&score) = known.get(text) {
+            return Ok(score);
+        }
+        let score = model.score(text).map_err(|e| e.to_string())?;
+        known.insert(text.to_owned(), score);
+        Ok(score)
+    }
+}
+
+/// One group of seeds to run: a learner variant taught by a teacher.
+struct Group {
+    variant: String,
+    teacher: String,
+    config: SimulationConfig,
+}
+
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
+    if let Some(SimulateCommand::Merge(merge_args)) = &args.command {
+        return merge(merge_args);
+    }
     if args.seeds == 0 || args.eval_episodes == 0 {
         bail!("--seeds and --eval-episodes must each be at least 1");
     }
-    let step_seconds = args
-        .step_seconds
-        .unwrap_or_else(|| teaching_step_seconds(args.env));
+    let protocol = args
+        .protocol
+        .as_ref()
+        .map(tamer_study::Protocol::load)
+        .transpose()?;
+    let domain = match &protocol {
+        Some(p) => p.domain.clone(),
+        None => Domain::default_for(args.env.unwrap_or(EnvKind::MountainCar)),
+    };
+    let env = domain.kind();
+    let step_seconds = match &protocol {
+        Some(p) => 1.0 / p.step_rate_hz,
+        None => args
+            .step_seconds
+            .unwrap_or_else(|| teaching_step_seconds(env)),
+    };
     if !(step_seconds.is_finite() && step_seconds > 0.0) {
         bail!("--step-seconds must be a positive number of seconds");
     }
-    if !(args.key_pause_seconds.is_finite() && args.key_pause_seconds >= 0.0) {
-        bail!("--key-pause-seconds must be a number of seconds >= 0");
+    let key_pause_seconds = match &protocol {
+        Some(p) => p.pauses.key_pause_seconds,
+        None => args.key_pause_seconds.unwrap_or(2.0),
+    };
+    let train = match (&protocol, args.train_episodes) {
+        (_, Some(episodes)) => Budget {
+            episodes: Some(episodes),
+            ..Budget::default()
+        },
+        (Some(p), None) => Budget {
+            episodes: p.training.episodes,
+            seconds: p.training.minutes.map(|m| m * 60.0),
+            steps: None,
+        },
+        (None, None) => Budget {
+            episodes: Some(20),
+            ..Budget::default()
+        },
+    };
+    if let Some(p) = &protocol {
+        if p.condition(args.condition).is_none() {
+            bail!(
+                "{} has no condition {}: choose one of {}",
+                p.source.display(),
+                args.condition.id(),
+                p.conditions
+                    .iter()
+                    .map(|c| c.condition.id())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        if p.practice.unit == tamer_study::PracticeUnit::Steps {
+            bail!(
+                "{}: practice counted in steps is not simulated; use \"unit\": \"episodes\"",
+                p.source.display()
+            );
+        }
     }
-    let pauses = args.condition.pauses().then_some(Pauses {
-        key_pause_seconds: args.key_pause_seconds,
-    });
+    for (flag, x) in [
+        ("--key-pause-seconds", key_pause_seconds),
+        ("--scoring-seconds", args.scoring_seconds),
+        ("--min-gap-seconds", args.min_gap_seconds),
+    ] {
+        if !(x.is_finite() && x >= 0.0) {
+            bail!("{flag} must be a number of seconds >= 0");
+        }
+    }
+    if !(args.seconds_per_word.is_finite() && args.seconds_per_word > 0.0) {
+        bail!("--seconds-per-word must be a positive number of seconds");
+    }
+    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    if shard.is_some() && args.out.is_none() {
+        bail!("--shard writes one file per seed: give the folder with --out DIR");
+    }
     let modality = match args.modality.as_str() {
         "auto" if args.condition.spoken() => Modality::Speech,
         "auto" | "keys" => Modality::Keys,
@@ -174,16 +398,19 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                 .with_context(|| path.display().to_string())?;
             config
         }
-        None => args.condition.learner_preset(args.env),
+        None => match &protocol {
+            Some(p) => p.learner_for(args.condition),
+            None => args.condition.learner_preset(env),
+        },
     };
     if args.print_learner {
         println!("{}", serde_json::to_string_pretty(&base_learner)?);
         return Ok(());
     }
-    let groups: Vec<(String, LearnerConfig, String)> = if args.ablation {
+    let variants: Vec<(String, LearnerConfig, String)> = if args.ablation {
         let mut g = Vec::new();
         for teacher in ["expert", "novice"] {
-            for (name, learner) in ablation_variants(args.env) {
+            for (name, learner) in ablation_variants(env) {
                 g.push((name.to_string(), learner, teacher.to_string()));
             }
         }
@@ -196,66 +423,299 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             args.teacher.clone(),
         )]
     };
-
-    let oracle: Arc<dyn Oracle> = oracle_for(args.env)?;
-    let total = groups.len() as u64 * args.seeds * u64::from(args.train_episodes);
+    let spoken = modality == Modality::Speech;
+    let condition = channel_condition(args.condition, spoken);
+    let timing = tamer_study::modelled_speech_timing(args.scoring_seconds);
+    let mut groups = Vec::new();
+    for (variant, learner, teacher) in variants {
+        let mut config = SimulationConfig::preset(env, condition, person_model(&teacher)?);
+        config.domain = domain.clone();
+        config.learner = learner;
+        config.practice = Some(match &protocol {
+            Some(p) => (
+                p.practice.condition,
+                p.learner_for(p.practice.condition),
+                p.practice.iterations,
+            ),
+            None => (
+                Condition::DeepTamer,
+                Condition::DeepTamer.learner_preset(env),
+                args.practice_episodes,
+            ),
+        });
+        if let Some(p) = &protocol {
+            config.protocol_seed = p.seed;
+            config.keys = p.keys.clone();
+        }
+        config.train = train;
+        config.eval_episodes = args.eval_episodes;
+        config.curve_episodes = args.curve_episodes;
+        config.step_seconds = step_seconds;
+        config.key_pause_seconds = key_pause_seconds;
+        config.voice.seconds_per_word = args.seconds_per_word;
+        config.voice.min_gap_seconds = args.min_gap_seconds;
+        groups.push(Group {
+            variant,
+            teacher,
+            config,
+        });
+    }
+    let header = RunHeader {
+        env,
+        protocol: args.protocol.as_ref().map(|p| p.display().to_string()),
+        condition: args.condition,
+        modality,
+        ablation: args.ablation,
+        train,
+        eval_episodes: args.eval_episodes,
+        first_seed: args.first_seed,
+        seeds: args.seeds,
+        groups: groups
+            .iter()
+            .map(|g| (g.variant.clone(), g.teacher.clone()))
+            .collect(),
+        speech: spoken.then_some(SpeechSettings {
+            path: args.speech,
+            scorer: if args.speech == SpeechPath::Recorded {
+                Scorer::Model
+            } else {
+                args.scorer
+            },
+            seconds_per_word: args.seconds_per_word,
+            timing,
+        }),
+    };
+    let models = tamer_models::ModelsDir::resolve(args.models_dir.clone());
+    let recorded = if spoken && args.speech == SpeechPath::Recorded {
+        let pipeline = tamer_speech::SpeechPipeline::installed(
+            &models,
+            tamer_speech::TranscriberConfig::default(),
+        )
+        .with_context(|| {
+            format!(
+                "--speech recorded runs Whisper and the sentiment model from {}; run \
+                 `tamer-lab models install`",
+                models.root().display()
+            )
+        })?;
+        let bank = PhraseBank::builtin();
+        let dir = match (&args.clips, bank.clips()) {
+            (Some(dir), _) => dir.clone(),
+            (None, Some(folder)) => PathBuf::from(&folder.dir),
+            (None, None) => bail!("the phrase bank has no recordings: give --clips DIR"),
+        };
+        let recorded = tamer_study::RecordedSpeech::load(
+            &bank,
+            &dir,
+            pipeline,
+            tamer_study::MicrophoneMode::VoiceActivity.segment_mode(),
+            args.scoring_seconds,
+        )
+        .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+        Some(recorded)
+    } else {
+        None
+    };
+    let model = match (spoken && recorded.is_none(), args.scorer) {
+        (true, Scorer::Model) => {
+            let scorer =
+                tamer_sentiment::SentimentScorer::installed(&models).with_context(|| {
+                    format!(
+                        "the spoken teacher's phrases are scored by the sentiment model in {}; run \
+                     `tamer-lab models install`, or pass --scorer bank",
+                        models.root().display()
+                    )
+                })?;
+            Some(Arc::new(Mutex::new((scorer, HashMap::new()))))
+        }
+        _ => None,
+    };
+    let seam = move || -> Result<Box<dyn SpeechSeam + Send>, String> {
+        Ok(match (&recorded, &model) {
+            (Some(r), _) => Box::new(r.clone()),
+            (None, Some(m)) => Box::new(ModelledSpeech::new(SharedModel(m.clone()), timing)),
+            (None, None) => Box::new(ModelledSpeech::new(
+                BankRatingScorer(PhraseBank::builtin()),
+                timing,
+            )),
+        })
+    };
+    let seeds: Vec<u64> = (args.first_seed..args.first_seed + args.seeds)
+        .filter(|s| shard.is_none_or(|(i, n)| (s - args.first_seed) % n == i))
+        .collect();
+    let oracle: Arc<dyn Oracle> = tamer_teacher::oracle_for(env);
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    let total = seeds.len() as u64 * groups.len() as u64 * u64::from(train.episodes.unwrap_or(0));
     let bar = ProgressBar::new(total).with_style(
         ProgressStyle::with_template(
-            "{msg} [{bar:30}] {pos}/{len} episodes, {elapsed} (eta {eta})",
+            "simulating {msg} [{bar:30}] {pos}/{len} episodes, {elapsed} (eta {eta})",
         )
         .expect("valid template"),
     );
-    let mut results = Vec::new();
-    for (variant, learner, teacher) in groups {
-        let config = SimulationConfig {
-            env: args.env,
-            learner,
-            person: person_model(&teacher)?,
-            modality,
-            practice_episodes: args.practice_episodes,
-            train_episodes: args.train_episodes,
-            eval_episodes: args.eval_episodes,
-            curve_episodes: args.curve_episodes,
-            step_seconds,
-            seconds_per_word: 0.35,
-            pauses,
-        };
-        bar.set_message(format!("{variant}, {teacher}"));
-        let mut seeds = Vec::new();
-        for seed in args.first_seed..args.first_seed + args.seeds {
-            let result = run_seed(&config, oracle.clone(), seed, &mut || bar.inc(1))
-                .with_context(|| format!("{variant} with the {teacher} teacher, seed {seed}"))?;
-            seeds.push(result);
-        }
-        results.push(summarise(variant, teacher, seeds));
-    }
+    bar.set_message(format!("{} seeds on {jobs} jobs", seeds.len()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .context("starting the worker threads")?;
+    let per_seed: Vec<SeedFile> = pool.install(|| {
+        seeds
+            .par_iter()
+            .map(|&seed| {
+                let mut results = Vec::with_capacity(groups.len());
+                for g in &groups {
+                    let mut make_seam = seam.clone();
+                    let make_seam: &mut SeamFactory<'_> = &mut make_seam;
+                    let result = run_seed(&g.config, oracle.clone(), seed, make_seam, &mut || {
+                        bar.inc(1)
+                    })
+                    .with_context(|| {
+                        format!("{} with the {} teacher, seed {seed}", g.variant, g.teacher)
+                    })?;
+                    results.push(result);
+                }
+                Ok(SeedFile {
+                    run: header.clone(),
+                    seed,
+                    groups: results,
+                })
+            })
+            .collect::<anyhow::Result<Vec<_>>>()
+    })?;
     bar.finish_and_clear();
-
+    eprintln!(
+        "{} seeds x {} groups in {:.1} s on {jobs} jobs",
+        seeds.len(),
+        groups.len(),
+        bar.elapsed().as_secs_f64()
+    );
     if let Some(dir) = &args.out {
+        write_seed_files(dir, &per_seed)?;
+    }
+    if shard.is_some() {
+        return Ok(());
+    }
+    report(&header, per_seed, args.json, args.out.as_deref())
+}
+
+/// `I/N`: shard I (0-based) of N.
+fn parse_shard(text: &str) -> anyhow::Result<(u64, u64)> {
+    let parsed = text
+        .split_once('/')
+        .and_then(|(i, n)| Some((i.trim().parse::<u64>().ok()?, n.trim().parse::<u64>().ok()?)));
+    match parsed {
+        Some((i, n)) if n > 0 && i < n => Ok((i, n)),
+        _ => bail!("--shard {text}: give I/N with 0 <= I < N, e.g. --shard 0/4"),
+    }
+}
+
+fn write_seed_files(dir: &Path, files: &[SeedFile]) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for f in files {
+        let path = dir.join(format!("seed-{}.json", f.seed));
+        let text = serde_json::to_string(f)?;
+        let tmp = path.with_extension("json.partial");
+        std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `simulate merge`: the report of the unsharded run, from its shards' seed files.
+fn merge(args: &MergeArgs) -> anyhow::Result<()> {
+    let mut files: Vec<SeedFile> = Vec::new();
+    for dir in &args.dirs {
+        let entries =
+            std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+        for entry in entries {
+            let path = entry?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if !(name.starts_with("seed-") && name.ends_with(".json")) {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let file: SeedFile = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a simulate seed file", path.display()))?;
+            files.push(file);
+        }
+    }
+    let Some(header) = files.first().map(|f| f.run.clone()) else {
+        bail!(
+            "no seed-*.json files in {:?}: run `simulate --shard I/N --out DIR` first",
+            args.dirs
+        );
+    };
+    if let Some(other) = files.iter().find(|f| f.run != header) {
+        bail!(
+            "seed {} comes from a different run than seed {}: merge the shards of one run only",
+            other.seed,
+            files[0].seed
+        );
+    }
+    files.sort_by_key(|f| f.seed);
+    files.dedup_by_key(|f| f.seed);
+    let expected: Vec<u64> = (header.first_seed..header.first_seed + header.seeds).collect();
+    let missing: Vec<u64> = expected
+        .iter()
+        .copied()
+        .filter(|s| files.binary_search_by_key(s, |f| f.seed).is_err())
+        .collect();
+    if !missing.is_empty() {
+        bail!("the run's seeds {missing:?} have no file yet: run their shards first");
+    }
+    report(&header, files, args.json, args.out.as_deref())
+}
+
+/// Prints the run's report (and writes the curve and plot to `out`).
+fn report(
+    header: &RunHeader,
+    per_seed: Vec<SeedFile>,
+    json: bool,
+    out: Option<&Path>,
+) -> anyhow::Result<()> {
+    let mut by_group: Vec<Vec<SeedResult>> = vec![Vec::new(); header.groups.len()];
+    for file in per_seed {
+        for (i, r) in file.groups.into_iter().enumerate() {
+            by_group[i].push(r);
+        }
+    }
+    let results: Vec<GroupResult> = header
+        .groups
+        .iter()
+        .zip(by_group)
+        .map(|((variant, teacher), seeds)| summarise(variant.clone(), teacher.clone(), seeds))
+        .collect();
+    if let Some(dir) = out {
         write_outputs(dir, &results)?;
     }
-    if args.json {
-        let value = if args.ablation {
+    if json {
+        let mut value = if header.ablation {
             serde_json::json!({
-                "env": args.env.id(),
-                "modality": modality,
-                "pauses": args.condition.pauses(),
-                "train_episodes": args.train_episodes,
-                "eval_episodes": args.eval_episodes,
+                "env": header.env.id(),
+                "modality": header.modality,
+                "pauses": header.condition.pauses(),
+                "train_episodes": header.train.episodes,
+                "train_minutes": header.train.seconds.map(|s| s / 60.0),
+                "eval_episodes": header.eval_episodes,
                 "ablation": results,
             })
         } else {
             let mut v = serde_json::to_value(&results[0])?;
-            v["env"] = args.env.id().into();
-            v["condition"] = args.condition.id().into();
-            v["modality"] = serde_json::to_value(modality)?;
-            v["train_episodes"] = args.train_episodes.into();
-            v["eval_episodes"] = args.eval_episodes.into();
+            v["env"] = header.env.id().into();
+            v["condition"] = header.condition.id().into();
+            v["modality"] = serde_json::to_value(header.modality)?;
+            v["train_episodes"] = header.train.episodes.into();
+            v["train_minutes"] = header.train.seconds.map(|s| s / 60.0).into();
+            v["eval_episodes"] = header.eval_episodes.into();
             v
         };
+        value["speech"] = serde_json::to_value(&header.speech)?;
+        value["protocol"] = header.protocol.clone().into();
         println!("{}", serde_json::to_string_pretty(&value)?);
     } else {
-        print_text(&args, modality, &results);
+        print_text(header, &results);
     }
     Ok(())
 }
@@ -304,35 +764,62 @@ fn summarise(variant: String, teacher: String, seeds: Vec<SeedResult>) -> GroupR
                 eval_std_return: s.eval.std_return,
                 agent_score: s.eval.agent_score,
                 success_rate: s.eval.success_rate,
-                wall_seconds: s.wall_seconds,
             })
             .collect(),
         curves: seeds,
     }
 }
 
-fn print_text(args: &SimulateArgs, modality: Modality, results: &[GroupResult]) {
+/// "20 episodes", "8 minutes" or "15 episodes or 8 minutes".
+fn budget_text(budget: Budget) -> String {
+    let parts: Vec<String> = [
+        budget.episodes.map(|e| format!("{e} episodes")),
+        budget.seconds.map(|s| format!("{} minutes", s / 60.0)),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    parts.join(" or ")
+}
+
+fn print_text(header: &RunHeader, results: &[GroupResult]) {
     println!(
-        "{} | {} training episodes | {} evaluation episodes | feedback by {:?}{}",
-        args.env,
-        args.train_episodes,
-        args.eval_episodes,
-        modality,
-        if args.condition.pauses() {
+        "{} | training {} | {} evaluation episodes | feedback by {:?}{}",
+        header.env.id(),
+        budget_text(header.train),
+        header.eval_episodes,
+        header.modality,
+        if header.condition.pauses() {
             " | the agent halts for feedback"
         } else {
             ""
         }
     );
-    if !args.ablation {
+    if let Some(speech) = &header.speech {
+        let t = speech.timing;
+        match speech.path {
+            SpeechPath::Modelled => println!(
+                "speech: modelled, {:?} scorer; heard {} s after the onset, scored {} s after the end",
+                speech.scorer,
+                t.onset_report_seconds,
+                t.close_seconds + t.scoring_seconds
+            ),
+            SpeechPath::Recorded => println!(
+                "speech: recorded clips through the voice detector, Whisper and the sentiment \
+                 model; scored {} s after the detector closes",
+                t.scoring_seconds
+            ),
+        }
+    }
+    if !header.ablation {
         let g = &results[0];
         println!("condition {}, teacher {}", g.variant, g.teacher);
         println!(
-            "seed  credit window s  feedback  train min  eval mean +- sd    agent score  success  solved  wall s"
+            "seed  credit window s  feedback  train min  eval mean +- sd    agent score  success  solved"
         );
         for s in &g.per_seed {
             println!(
-                "{:>4}  {:>15}  {:>8}  {:>9.1}  {:>8.1} +- {:<6.1}  {:>11.1}  {:>7}  {:>6}  {:>6.2}",
+                "{:>4}  {:>15}  {:>8}  {:>9.1}  {:>8.1} +- {:<6.1}  {:>11.1}  {:>7}  {:>6}",
                 s.seed,
                 s.credit_window
                     .map_or("pairs".into(), |[lo, hi]| format!("{lo:.2}-{hi:.2}")),
@@ -344,7 +831,6 @@ fn print_text(args: &SimulateArgs, modality: Modality, results: &[GroupResult]) 
                 s.success_rate
                     .map_or("-".into(), |r| format!("{:.0}%", r * 100.0)),
                 if s.solved { "yes" } else { "no" },
-                s.wall_seconds
             );
         }
     }
