@@ -40,9 +40,8 @@ pub struct LearnerConfig {
 pub struct NetworkConfig {
     /// Widths of the hidden layers (ReLU); empty gives a linear model.
     pub hidden_layers: Vec<usize>,
-    /// Adam's step size. The default 3e-3 with a replay update every step took the
-    /// simulated expert's MountainCar mean return from -132 (1e-3, every 10 steps) to -121
-    /// over 10 seeds (`tamer-lab simulate --condition deep-tamer`).
+    /// Adam's step size (the default, 3e-3, with a replay update every step, was chosen
+    /// with the simulator).
     pub learning_rate: f64,
     /// Names of the observation dimensions the network sees, from the environment's spec
     /// (`tamer-lab env list`); empty means all of them. Feedback that depends on a few of
@@ -115,14 +114,11 @@ pub struct ReplayConfig {
     ///
     /// Adam's step does not shrink with the batch, so a lone window moves the network as
     /// far as a whole minibatch, and a wrong-signed verdict flips the policy near its
-    /// state. With 31 the new window is one of 32, as in replay. Measured over 320 seeds of
-    /// `tamer-lab simulate --condition deep-tamer --modality keys` on MountainCar, that
-    /// takes the expert from 232 to 277 seeds solved (73% to 87%). It costs teachers whose
-    /// sparse feedback needs the agent to answer each verdict at once: the novice falls
-    /// from 31 to 19 of 160, the expert giving feedback on 8% of steps from 61 to 36 of
-    /// 160, and the arm from 94.5% to 91.6% success. The presets keep 0;
-    /// `study_protocols/learners/mountain_car_dense_keys.json` is the MountainCar
-    /// deep-tamer preset with 31, for teachers who press keys often and accurately.
+    /// state. With 31 the new window is one of 32, as in replay: that helps a teacher who
+    /// gives feedback often and accurately, and costs one whose sparse feedback needs the
+    /// agent to answer each verdict at once (RESULTS.md has the figures). The presets keep
+    /// 0; `study_protocols/learners/mountain_car_dense_keys.json` is the MountainCar
+    /// deep-tamer preset with 31.
     pub replayed_with_feedback: usize,
     /// A minibatch update from the buffer every this many environment steps (default 1:
     /// a person gives far fewer labels than the network can learn from, so every step
@@ -170,10 +166,9 @@ pub enum TargetUpdate {
     Copy,
 }
 
-/// Where the target network is evaluated for an artificial state's label. The
-/// simulated expert speaking to the nlp preset solves 21 of MountainCar seeds 0-79 with
-/// either; the real state gives the better mean return (-129.7 against -134.2), so it is
-/// the default.
+/// Where the target network is evaluated for an artificial state's label. Eq. 4 writes
+/// the real state, and the simulator found it no worse than the other reading
+/// (RESULTS.md), so it is the default.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TargetLabelAt {
@@ -186,10 +181,10 @@ pub enum TargetLabelAt {
 
 /// The target network (paper Section III-c, Eq. 2-4).
 ///
-/// In the ablation it costs spoken MountainCar: the expert speaking solves 63 of 160
-/// seeds with artificial states alone and 44 with both. Once epsilon has decayed, each
-/// verdict's k artificial states are pulled towards the target's old prediction with k
-/// times the weight of the verdict itself. The nlp presets keep it, as the paper did.
+/// Once epsilon has decayed, each verdict's k artificial states are pulled towards the
+/// target's old prediction with k times the weight of the verdict itself, which costs
+/// sparse spoken feedback in the ablation (RESULTS.md). The nlp presets keep it, as the
+/// paper did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TargetConfig {
@@ -305,24 +300,18 @@ impl LearnerConfig {
     ///
     /// In both, credit is fitted to the teacher (`credit.fit_to_teacher`): once practice has
     /// measured their reaction delay, a 0.25 s time window centred on it replaces the window
-    /// below. The paper's ten pairs at 10 steps/s spread each verdict over a second, and even
-    /// a teacher judging every step at once then solved MountainCar in 1 of 10 seeds, against
-    /// 8 of 10 with one pair. With the simulated expert pressing keys the fitted window took
-    /// MountainCar from 29 to 55 of 80 seeds solved (`tamer-lab simulate --condition
-    /// deep-tamer --modality keys --seeds 80`).
+    /// below. The paper's ten pairs at 10 steps/s spread each verdict over a second, so
+    /// even a teacher judging every step at once rarely solves MountainCar with them.
     ///
     /// In both, evaluation acts on a running average of H's weights
     /// (`evaluation_average_tau` 0.03, about the last 30 updates): H swings from episode to
     /// episode as feedback lands, and the policy left by the last update was a lottery.
-    /// With the expert pressing keys this took MountainCar from 107 to 117 of 160 seeds
-    /// solved (mean return -111.0 to -107.9), and the arm from 92% to 95% success.
     ///
     /// MountainCar otherwise keeps the paper's settings, with 10% random moves in training
     /// (fewer seeds stuck at -200). The arm's moves change from one step to the next, where
     /// the car's pushes last for many, so the paper's ten-pair window credits each verdict
-    /// mostly to moves it was not about; with it no simulated teacher, not even one judging
-    /// every step at once, trained the arm past 2% success. For the arm, at its 4 steps/s
-    /// pace:
+    /// mostly to moves it was not about; with it not even a simulated teacher judging every
+    /// step at once trains the arm. For the arm, at its 4 steps/s pace:
     /// - credit uniform over the 0.25 s before the feedback (one step's display time) until
     ///   the delay is measured, so a prompt person's verdict lands mostly on the move it
     ///   judged;
@@ -331,10 +320,9 @@ impl LearnerConfig {
     /// - the network sees only the gripper's velocity and the goal's offset from it, on
     ///   which the verdicts depend.
     ///
-    /// With the simulated expert pressing keys this took the arm from 0-2% to 90% success
-    /// in 60 episodes (`tamer-lab simulate --env reach --modality keys --train-episodes 60
-    /// --seeds 8`). A partial protocol learner section is filled from the plain `nlp`
-    /// preset, not from this one: give the condition's whole learner section.
+    /// RESULTS.md has what each of these does for the simulated teachers. A partial protocol
+    /// learner section is filled from the plain `nlp` preset, not from this one: give the
+    /// condition's whole learner section.
     pub fn for_env(mut self, env: EnvKind) -> Self {
         self.credit.fit_to_teacher = true;
         self.evaluation_average_tau = 0.03;
