@@ -50,6 +50,18 @@ pub enum StudyError {
         /// The existing log.
         path: PathBuf,
     },
+    /// Another writer (a running session, in this or another process) has the log open.
+    #[error(
+        "{}: the session log is in use by {}; wait for that session to end or close it, then try again",
+        path.display(),
+        pid.map_or_else(|| "another process".to_owned(), |pid| format!("process {pid}"))
+    )]
+    LogInUse {
+        /// The log file.
+        path: PathBuf,
+        /// The process holding the lock, when it had written its pid.
+        pid: Option<u32>,
+    },
     /// Resuming was asked for but there is no log.
     #[error("no session log to resume at {}", path.display())]
     NothingToResume {

@@ -7,17 +7,24 @@
 //! who already has a log, and [`SessionLog::resume`] appends to it. [`read_log`] replays a
 //! log, tolerating (and reporting) a torn last line; on resume that fragment is moved to
 //! `session.torn-<bytes>.txt` next to the log so the log stays valid and nothing is lost.
+//! A [`SessionLog`] holds an exclusive lock on `session.lock` beside the log for its whole
+//! life, so a second writer (another `study resume`, the GUI) is refused instead of
+//! interleaving its events with the first one's.
 
 use crate::StudyError;
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use tamer_learner::Condition;
 use tamer_questionnaires::{Answers, Scores};
 
 /// The log's file name inside the participant folder.
 pub const LOG_FILE: &str = "session.jsonl";
+
+/// The lock file beside the log: locked while a writer has the log open, and holding
+/// that writer's pid so a refused one can say who has it.
+pub const LOCK_FILE: &str = "session.lock";
 
 /// Where a feedback event came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -341,6 +348,8 @@ pub enum Durability {
 pub struct SessionLog {
     path: PathBuf,
     file: File,
+    /// Locked for as long as the writer lives; dropping it releases the lock.
+    _lock: File,
     next_seq: u64,
     durability: Durability,
     last_sync: std::time::Instant,
@@ -349,6 +358,40 @@ pub struct SessionLog {
 /// The log path for a participant.
 pub fn log_path(data_dir: &Path, protocol_id: &str, participant: &str) -> PathBuf {
     data_dir.join(protocol_id).join(participant).join(LOG_FILE)
+}
+
+/// Takes the exclusive lock that guards the log at `log`, and writes our pid into it.
+/// The OS drops the lock when the process dies, so a killed session never leaves it held.
+fn lock_log(log: &Path) -> Result<File, StudyError> {
+    let lock_path = log.with_file_name(LOCK_FILE);
+    let io = |source| StudyError::Io {
+        path: lock_path.clone(),
+        source,
+    };
+    let mut lock = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&lock_path)
+        .map_err(io)?;
+    match lock.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let mut text = String::new();
+            // The holder may not have written its pid yet; it is then unknown.
+            let _ = lock.read_to_string(&mut text);
+            return Err(StudyError::LogInUse {
+                path: log.to_owned(),
+                pid: text.trim().parse().ok(),
+            });
+        }
+        Err(std::fs::TryLockError::Error(source)) => return Err(io(source)),
+    }
+    lock.set_len(0)
+        .and_then(|()| lock.write_all(std::process::id().to_string().as_bytes()))
+        .map_err(io)?;
+    Ok(lock)
 }
 
 impl SessionLog {
@@ -361,6 +404,7 @@ impl SessionLog {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(io)?;
         }
+        let lock = lock_log(path)?;
         let file = OpenOptions::new()
             .append(true)
             .create_new(true)
@@ -378,6 +422,7 @@ impl SessionLog {
         Ok(Self {
             path: path.to_owned(),
             file,
+            _lock: lock,
             next_seq: 0,
             durability: Durability::EveryEvent,
             last_sync: std::time::Instant::now(),
@@ -396,6 +441,8 @@ impl SessionLog {
             path: path.to_owned(),
             source,
         };
+        // Locked before reading, so no other writer can append after what we read.
+        let lock = lock_log(path)?;
         let contents = read_log(path)?;
         let torn = contents.torn_tail.as_ref().map(Vec::len);
         if let Some(tail) = &contents.torn_tail {
@@ -425,6 +472,7 @@ impl SessionLog {
             Self {
                 path: path.to_owned(),
                 file,
+                _lock: lock,
                 next_seq,
                 durability: Durability::EveryEvent,
                 last_sync: std::time::Instant::now(),
@@ -530,6 +578,38 @@ mod tests {
             .collect();
         assert_eq!(torn_files.len(), 1);
         assert_eq!(std::fs::read(torn_files[0].path()).unwrap().len(), 31);
+    }
+
+    #[test]
+    fn a_log_has_one_writer_at_a_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        let mut first = SessionLog::create(&path, "P01").unwrap();
+        first.append(0.0, Event::ConsentDeclined).unwrap();
+        let err = match SessionLog::resume(&path) {
+            Err(e @ StudyError::LogInUse { .. }) => e,
+            other => panic!("{other:?}"),
+        };
+        let pid = std::process::id();
+        assert!(
+            matches!(err, StudyError::LogInUse { pid: Some(p), .. } if p == pid),
+            "{err:?}"
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains("demo/P01/session.jsonl") && text.contains(&format!("process {pid}")),
+            "{text}"
+        );
+        assert!(matches!(
+            SessionLog::create(&path, "P01"),
+            Err(StudyError::LogInUse { .. })
+        ));
+        // The refused writers wrote nothing.
+        assert_eq!(read_log(&path).unwrap().records.len(), 1);
+        drop(first);
+        let (mut second, records, _) = SessionLog::resume(&path).unwrap();
+        assert_eq!(records.len(), 1);
+        assert_eq!(second.append(1.0, Event::SessionFinished).unwrap().seq, 1);
     }
 
     #[test]

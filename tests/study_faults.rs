@@ -1,0 +1,74 @@
+//! Faults that used to lose or corrupt study data: two writers on one log, a log whose
+//! last record lacks its newline, participant ids that share a number, and the like.
+mod study_common;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use study_common::*;
+
+/// A headless session of 4 conditions x `episodes` 100-step episodes taught by a simulated
+/// expert, written into `dir`: the protocol's and script's paths.
+fn keys_session(dir: &std::path::Path, episodes: u32) -> (String, String) {
+    let protocol = short_protocol(
+        dir,
+        100,
+        serde_json::json!({ "episodes": episodes }),
+        2,
+        &[],
+    );
+    let script = serde_json::json!({
+        "answers": {"sus": sus(4)},
+        "blocks": {"default": {"teacher": {"person": "expert", "seed": 9}}}
+    });
+    let script_path = dir.join("script.json");
+    std::fs::write(&script_path, script.to_string()).unwrap();
+    (
+        protocol.to_str().unwrap().to_owned(),
+        script_path.to_str().unwrap().to_owned(),
+    )
+}
+
+#[test]
+fn a_resume_beside_a_live_session_is_refused_naming_its_pid() {
+    let dir = tempfile::tempdir().unwrap();
+    let (protocol, script) = keys_session(dir.path(), 40);
+    let data = dir.path().join("data");
+    let data_dir = data.to_str().unwrap();
+    let log_path = data.join("short/P03/session.jsonl");
+    let mut live = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(headless_args("run", &protocol, data_dir, &script, "P03"))
+        .current_dir(ROOT)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !std::fs::read_to_string(&log_path)
+        .unwrap_or_default()
+        .contains("\"event\":\"env_step\"")
+    {
+        assert!(
+            live.try_wait().unwrap().is_none(),
+            "the session ended early"
+        );
+        assert!(started.elapsed() < Duration::from_secs(60), "no progress");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let out = tamer_lab(&headless_args(
+        "resume", &protocol, data_dir, &script, "P03",
+    ));
+    let still_running = live.try_wait().unwrap().is_none();
+    live.kill().unwrap();
+    live.wait().unwrap();
+    assert!(still_running, "the live session ended before the resume");
+    assert!(!out.status.success(), "the second writer was let in");
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("short/P03/session.jsonl")
+            && err.contains(&format!("in use by process {}", live.id())),
+        "{err}"
+    );
+    // The killed session may have left a torn last line; count whole events only.
+    let text = std::fs::read_to_string(&log_path).unwrap();
+    assert_eq!(text.matches("\"event\":\"session_resumed\"").count(), 0);
+    assert_eq!(text.matches("\"event\":\"session_started\"").count(), 1);
+}
