@@ -72,3 +72,45 @@ fn a_resume_beside_a_live_session_is_refused_naming_its_pid() {
     assert_eq!(text.matches("\"event\":\"session_resumed\"").count(), 0);
     assert_eq!(text.matches("\"event\":\"session_started\"").count(), 1);
 }
+
+#[test]
+fn export_leaves_out_a_damaged_log_with_a_warning_and_keeps_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let protocol = short_protocol(dir.path(), 20, serde_json::json!({"episodes": 1}), 1, &[]);
+    let protocol = protocol.to_str().unwrap();
+    let script = dir.path().join("declines.json");
+    std::fs::write(&script, r#"{"consent": false}"#).unwrap();
+    let script = script.to_str().unwrap();
+    let data = dir.path().join("data");
+    let data_dir = data.to_str().unwrap();
+    for who in ["P01", "P02"] {
+        tamer_lab_ok(&headless_args("run", protocol, data_dir, script, who));
+    }
+    // Two records glued onto one line: a complete line that is not an event.
+    let bad = data.join("short/P01/session.jsonl");
+    let text = std::fs::read_to_string(&bad).unwrap();
+    std::fs::write(&bad, text.replacen('\n', "", 1)).unwrap();
+    let out_dir = dir.path().join("export");
+    let out = tamer_lab(&[
+        "study",
+        "export",
+        data_dir,
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("warning: left out ") && err.contains("short/P01/session.jsonl: line 1"),
+        "{err}"
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert!(stdout.starts_with("1 session(s)"), "{stdout}");
+    let sessions = std::fs::read_to_string(out_dir.join("sessions.csv")).unwrap();
+    let participants: Vec<&str> = sessions
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(participants, ["P02"]);
+}

@@ -261,6 +261,9 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         );
     }
     let summary = tamer_study::export::export(&args.data_dir, &args.out)?;
+    for (log, reason) in &summary.skipped {
+        eprintln!("warning: left out {}: {reason}", log.display());
+    }
     println!(
         "{} session(s) from {}",
         summary.sessions,

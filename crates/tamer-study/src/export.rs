@@ -43,6 +43,9 @@ pub struct ExportSummary {
     pub sessions: usize,
     /// Each file written and its number of data rows.
     pub tables: Vec<(PathBuf, usize)>,
+    /// Logs left out because they could not be read, with the reason: one damaged log
+    /// must not keep every other participant out of the tables.
+    pub skipped: Vec<(PathBuf, String)>,
 }
 
 /// The session logs under a data directory, sorted: `<data>/<protocol>/<participant>/session.jsonl`.
@@ -249,8 +252,15 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
     );
     let mut oracles: BTreeMap<String, Arc<dyn Oracle>> = BTreeMap::new();
     let mut people = Vec::new();
+    let mut skipped = Vec::new();
     for log in &logs {
-        let contents = read_log(log)?;
+        let contents = match read_log(log) {
+            Ok(contents) => contents,
+            Err(e) => {
+                skipped.push((log.clone(), e.to_string()));
+                continue;
+            }
+        };
         let records = contents.records;
         let dropped = superseded(&records);
         let mut p = Participant::default();
@@ -578,8 +588,9 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         tables.push(t.write(out)?);
     }
     Ok(ExportSummary {
-        sessions: logs.len(),
+        sessions: logs.len() - skipped.len(),
         tables,
+        skipped,
     })
 }
 
@@ -604,5 +615,41 @@ mod tests {
         assert_eq!(num(0.25), "0.25");
         assert_eq!(num(f64::NAN), "");
         assert_eq!(opt(None), "");
+    }
+
+    #[test]
+    fn a_log_that_cannot_be_read_is_left_out_and_the_rest_exported() {
+        use crate::record::{SessionLog, log_path};
+        let dir = tempfile::tempdir().unwrap();
+        for who in ["P01", "P02"] {
+            let mut log = SessionLog::create(&log_path(dir.path(), "demo", who), who).unwrap();
+            let started = Event::SessionStarted {
+                protocol: "demo".into(),
+                protocol_file: "demo.json".into(),
+                participant: who.into(),
+                number: who[1..].parse().unwrap(),
+                domain: "mountain-car".into(),
+                order: vec![Condition::Nlp],
+            };
+            log.append(0.0, started).unwrap();
+            log.append(1.0, Event::ConsentDeclined).unwrap();
+        }
+        let bad = log_path(dir.path(), "demo", "P01");
+        let text = std::fs::read_to_string(&bad).unwrap();
+        std::fs::write(&bad, text.replacen('\n', "", 1)).unwrap();
+        let out = dir.path().join("out");
+        let summary = export(dir.path(), &out).unwrap();
+        assert_eq!(summary.sessions, 1);
+        assert_eq!(summary.skipped.len(), 1);
+        assert_eq!(summary.skipped[0].0, bad);
+        assert!(
+            summary.skipped[0].1.contains("line 1"),
+            "{:?}",
+            summary.skipped
+        );
+        let sessions = std::fs::read_to_string(out.join("sessions.csv")).unwrap();
+        let rows: Vec<&str> = sessions.lines().skip(1).collect();
+        assert_eq!(rows.len(), 1, "{sessions}");
+        assert!(rows[0].starts_with("P02,demo,"), "{sessions}");
     }
 }

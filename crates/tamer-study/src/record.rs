@@ -14,7 +14,7 @@
 use crate::StudyError;
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
-use std::io::{Read, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use tamer_learner::Condition;
 use tamer_questionnaires::{Answers, Scores};
@@ -466,7 +466,24 @@ impl SessionLog {
                 .and_then(|()| f.sync_all())
                 .map_err(io)?;
         }
-        let file = OpenOptions::new().append(true).open(path).map_err(io)?;
+        let mut file = OpenOptions::new()
+            .read(true)
+            .append(true)
+            .open(path)
+            .map_err(io)?;
+        // A last record written whole but for its newline parses, and the next append
+        // would be glued onto it: end the line first.
+        if contents.valid_len > 0 {
+            let mut last = [0u8];
+            file.seek(SeekFrom::Start(contents.valid_len - 1))
+                .and_then(|_| file.read_exact(&mut last))
+                .map_err(io)?;
+            if last[0] != b'\n' {
+                file.write_all(b"\n")
+                    .and_then(|()| file.sync_data())
+                    .map_err(io)?;
+            }
+        }
         let next_seq = contents.records.last().map_or(0, |r| r.seq + 1);
         Ok((
             Self {
@@ -610,6 +627,39 @@ mod tests {
         let (mut second, records, _) = SessionLog::resume(&path).unwrap();
         assert_eq!(records.len(), 1);
         assert_eq!(second.append(1.0, Event::SessionFinished).unwrap().seq, 1);
+    }
+
+    #[test]
+    fn a_last_record_without_its_newline_is_ended_before_the_next_append() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        let mut log = SessionLog::create(&path, "P01").unwrap();
+        log.append(0.0, Event::ConsentDeclined).unwrap();
+        log.append(
+            1.0,
+            Event::Key {
+                key: "ArrowUp".into(),
+            },
+        )
+        .unwrap();
+        drop(log);
+        // A write cut off just before its newline.
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 1]).unwrap();
+        let (mut log, records, torn) = SessionLog::resume(&path).unwrap();
+        assert_eq!((records.len(), torn), (2, None));
+        log.append(2.0, Event::SessionFinished).unwrap();
+        drop(log);
+        let contents = read_log(&path).unwrap();
+        let seqs: Vec<u64> = contents.records.iter().map(|r| r.seq).collect();
+        assert_eq!(seqs, [0, 1, 2]);
+        assert_eq!(contents.records[2].event, Event::SessionFinished);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().count(), 3);
+        assert!(
+            text.ends_with("\"event\":\"session_finished\"}\n"),
+            "{text}"
+        );
     }
 
     #[test]
