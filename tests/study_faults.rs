@@ -114,3 +114,28 @@ fn export_leaves_out_a_damaged_log_with_a_warning_and_keeps_the_others() {
         .collect();
     assert_eq!(participants, ["P02"]);
 }
+
+#[test]
+fn a_participant_id_with_a_used_number_is_refused_naming_both() {
+    let dir = tempfile::tempdir().unwrap();
+    let protocol = short_protocol(dir.path(), 20, serde_json::json!({"episodes": 1}), 1, &[]);
+    let protocol = protocol.to_str().unwrap();
+    let script = dir.path().join("declines.json");
+    std::fs::write(&script, r#"{"consent": false}"#).unwrap();
+    let script = script.to_str().unwrap();
+    let data = dir.path().join("data");
+    let data_dir = data.to_str().unwrap();
+    tamer_lab_ok(&headless_args("run", protocol, data_dir, script, "P01"));
+    for id in ["p01", "P1", "P001", "A-1"] {
+        let out = tamer_lab(&headless_args("run", protocol, data_dir, script, id));
+        assert!(!out.status.success(), "{id} was accepted");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(
+            err.contains(&format!("participant id '{id}' has number 1"))
+                && err.contains("participant 'P01' already has"),
+            "{err}"
+        );
+        assert!(!data.join("short").join(id).exists(), "{id} left a folder");
+    }
+    tamer_lab_ok(&headless_args("run", protocol, data_dir, script, "P02"));
+}

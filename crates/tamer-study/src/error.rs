@@ -62,6 +62,21 @@ pub enum StudyError {
         /// The process holding the lock, when it had written its pid.
         pid: Option<u32>,
     },
+    /// Another participant id of the protocol has the same number (and so the same order).
+    #[error(
+        "participant id '{participant}' has number {number}, which participant '{other}' already has ({}); they would get the same condition order: resume '{other}', or give an id with an unused number",
+        path.display()
+    )]
+    NumberTaken {
+        /// The id given.
+        participant: String,
+        /// Its number.
+        number: u32,
+        /// The id that has that number already.
+        other: String,
+        /// That participant's log.
+        path: PathBuf,
+    },
     /// Resuming was asked for but there is no log.
     #[error("no session log to resume at {}", path.display())]
     NothingToResume {

@@ -394,6 +394,41 @@ fn lock_log(log: &Path) -> Result<File, StudyError> {
     Ok(lock)
 }
 
+/// Refuses a new participant id whose number another participant of the protocol already
+/// has: `P1`, `p01`, `P001` and `A-1` would all get participant 1's condition order and
+/// silently break the counterbalancing.
+pub fn refuse_shared_number(
+    data_dir: &Path,
+    protocol_id: &str,
+    participant: &str,
+    number: u32,
+) -> Result<(), StudyError> {
+    let dir = data_dir.join(protocol_id);
+    let entries = match std::fs::read_dir(&dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(source) => return Err(StudyError::Io { path: dir, source }),
+    };
+    let mut taken: Vec<String> = entries
+        .flatten()
+        .filter(|e| e.path().join(LOG_FILE).is_file())
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|other| {
+            other != participant && crate::participant_number(other).ok() == Some(number)
+        })
+        .collect();
+    taken.sort();
+    match taken.into_iter().next() {
+        None => Ok(()),
+        Some(other) => Err(StudyError::NumberTaken {
+            participant: participant.to_owned(),
+            number,
+            path: dir.join(&other).join(LOG_FILE),
+            other,
+        }),
+    }
+}
+
 impl SessionLog {
     /// Starts a new log; refuses a participant who already has one.
     pub fn create(path: &Path, participant: &str) -> Result<Self, StudyError> {
@@ -660,6 +695,32 @@ mod tests {
             text.ends_with("\"event\":\"session_finished\"}\n"),
             "{text}"
         );
+    }
+
+    #[test]
+    fn an_id_whose_number_another_id_has_is_refused_naming_both() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = log_path(dir.path(), "demo", "P01");
+        SessionLog::create(&first, "P01").unwrap();
+        // A folder without a log is nobody's.
+        std::fs::create_dir_all(dir.path().join("demo/P2")).unwrap();
+        for (id, number) in [("p01", 1), ("P1", 1), ("P001", 1), ("A-1", 1)] {
+            match refuse_shared_number(dir.path(), "demo", id, number) {
+                Err(e @ StudyError::NumberTaken { .. }) => {
+                    let text = e.to_string();
+                    assert!(
+                        text.contains(&format!("'{id}'"))
+                            && text.contains("'P01'")
+                            && text.contains("number 1"),
+                        "{text}"
+                    );
+                }
+                other => panic!("{id}: {other:?}"),
+            }
+        }
+        refuse_shared_number(dir.path(), "demo", "P01", 1).unwrap();
+        refuse_shared_number(dir.path(), "demo", "P02", 2).unwrap();
+        refuse_shared_number(dir.path(), "other-protocol", "P1", 1).unwrap();
     }
 
     #[test]

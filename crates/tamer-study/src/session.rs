@@ -466,6 +466,7 @@ impl Session {
         clock: &dyn Clock,
     ) -> Result<Self, StudyError> {
         let number = participant_number(participant)?;
+        crate::record::refuse_shared_number(data_dir, &protocol.id, participant, number)?;
         let order = protocol.order_for(number);
         let path = log_path(data_dir, &protocol.id, participant);
         // Every form is read before the log exists: a broken file refuses the session
