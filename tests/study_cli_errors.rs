@@ -84,7 +84,7 @@ fn a_missing_wav_and_an_unwritable_data_dir_are_named() {
     let script = write(
         dir.path(),
         "s.json",
-        &serde_json::json!({"blocks": {"nlp": {"events": [
+        &serde_json::json!({"answers": {"sus": sus(3)}, "blocks": {"nlp": {"events": [
             {"at": 1.0, "wav": clip("good_job.wav")},
             {"at": 2.0, "wav": "no_such_clip.wav"}
         ]}}}),
@@ -125,34 +125,38 @@ fn a_missing_wav_and_an_unwritable_data_dir_are_named() {
 }
 
 #[test]
-fn a_script_that_stops_short_keeps_the_log_and_the_id_and_resume_finishes() {
+fn a_script_without_answers_is_refused_at_load_and_a_cut_off_log_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let protocol = short_protocol(dir.path(), 50, serde_json::json!({"episodes": 1}), 1, &[]);
     let protocol = protocol.to_str().unwrap();
     let data = dir.path().join("data");
     let data = data.to_str().unwrap();
-    // No SUS answers: the session stops at the first form.
+    // No SUS answers: refused before the session starts, so the id stays free.
     let stops = write(dir.path(), "stops.json", &serde_json::json!({}));
     let err = fails(&headless_args("run", protocol, data, &stops, "P01"));
     assert!(
-        err.contains("stops.json") && err.contains("answers.sus"),
+        err.contains("stops.json") && err.contains("answers.sus") && err.contains("after"),
         "{err}"
     );
-    assert!(err.contains("session.jsonl"), "where the data are: {err}");
     let log = Path::new(data).join("short/P01/session.jsonl");
-    let written = std::fs::read(&log).unwrap();
-    let lines = log_lines(&log);
-    assert_eq!(lines.last().unwrap()["event"], "stage_started");
-    assert_eq!(
-        lines.last().unwrap()["name"],
-        "questionnaire sus after deep-tamer"
-    );
-    // The id is taken now, and refusing it changes nothing.
+    assert!(!log.exists());
     let full = write(
         dir.path(),
         "full.json",
         &serde_json::json!({"answers": {"sus": sus(3)}}),
     );
+    tamer_lab_ok(&headless_args("run", protocol, data, &full, "P01"));
+    // Cut the log where a session killed at the first form leaves it.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let at = text
+        .find("\"name\":\"questionnaire sus after deep-tamer\"")
+        .unwrap();
+    let end = at + text[at..].find('\n').unwrap() + 1;
+    std::fs::write(&log, &text[..end]).unwrap();
+    let written = std::fs::read(&log).unwrap();
+    let lines = log_lines(&log);
+    assert_eq!(lines.last().unwrap()["event"], "stage_started");
+    // The id is taken, and refusing it changes nothing.
     let err = fails(&headless_args("run", protocol, data, &full, "P01"));
     assert!(err.contains("P01") && err.contains("resume"), "{err}");
     assert_eq!(std::fs::read(&log).unwrap(), written);

@@ -37,6 +37,10 @@
 //! presses the protocol key whose value is nearest its verdict; in spoken conditions it
 //! plays a clip of the verdict's sign, never while a clip is still playing nor within
 //! `min_gap_seconds` after one (without `clips` it stays silent there).
+//!
+//! Loading refuses what would fail or hang later: a `pause` with no later `resume`, `skip`
+//! or `abort` in its block, answers for a form or condition the protocol does not have,
+//! and (unless consent is declined) a form's answers missing or out of its scale.
 
 use crate::clock::{Clock, VirtualClock};
 use crate::session::{ExperimenterCommand, Input, Screen, Session, UtteranceEvent, step};
@@ -390,6 +394,14 @@ impl Script {
                     wavs.push((format!("{at}.wav"), wav.clone()));
                 }
             }
+            if let Some(i) = unresumed_pause(block) {
+                return Err(invalid(
+                    format!("{at}.events[{i}].experimenter"),
+                    "a `pause` needs a later `resume` (or `skip` or `abort`) in the same block, \
+                     or the block never ends"
+                        .into(),
+                ));
+            }
             if let Some(t) = &block.teacher {
                 let at = format!("{at}.teacher");
                 PersonModel::preset(&t.person)
@@ -417,6 +429,7 @@ impl Script {
                 }
             }
         }
+        script.check_answers(protocol)?;
         let base = source.parent().unwrap_or(Path::new(".")).to_owned();
         for (field, wav) in wavs {
             let full = base.join(&wav);
@@ -431,6 +444,87 @@ impl Script {
             script.audio.insert(full, audio);
         }
         Ok(script)
+    }
+
+    /// Checks the answers against the forms the protocol shows, so that a missing or
+    /// out-of-range answer fails before the session starts rather than hours into it.
+    /// A script that declines consent reaches no form and needs no answers.
+    fn check_answers(&self, protocol: &crate::Protocol) -> Result<(), ScriptError> {
+        let file = self.source.display().to_string();
+        let invalid = |field: String, problem: String| ScriptError::Invalid {
+            file: file.clone(),
+            field,
+            problem,
+        };
+        let q = &protocol.questionnaires;
+        let once: Vec<&String> = q.pre.iter().chain(&q.post_study).collect();
+        let shown: Vec<&str> = once
+            .iter()
+            .copied()
+            .chain(&q.post_condition)
+            .map(String::as_str)
+            .collect();
+        for id in self.answers.keys() {
+            if !shown.contains(&id.as_str()) {
+                return Err(invalid(
+                    format!("answers.{id}"),
+                    format!("a form this protocol shows: {}", shown.join(", ")),
+                ));
+            }
+        }
+        let conditions: Vec<&str> = protocol
+            .conditions
+            .iter()
+            .map(|c| c.condition.id())
+            .collect();
+        for (condition, forms) in &self.answers_after {
+            if !conditions.contains(&condition.as_str()) {
+                return Err(invalid(
+                    format!("answers_after.{condition}"),
+                    format!("a condition of this protocol: {}", conditions.join(", ")),
+                ));
+            }
+            for id in forms.keys() {
+                if !q.post_condition.contains(id) {
+                    return Err(invalid(
+                        format!("answers_after.{condition}.{id}"),
+                        format!(
+                            "a form shown after each condition: {}",
+                            q.post_condition.join(", ")
+                        ),
+                    ));
+                }
+            }
+        }
+        if !self.consent {
+            return Ok(());
+        }
+        let mut forms: Vec<(&String, Option<Condition>)> =
+            once.iter().map(|&id| (id, None)).collect();
+        for spec in &protocol.conditions {
+            forms.extend(q.post_condition.iter().map(|id| (id, Some(spec.condition))));
+        }
+        for (id, condition) in forms {
+            let instrument = protocol.instrument(id)?;
+            let answers =
+                self.answers(id, condition)
+                    .ok_or_else(|| ScriptError::MissingAnswers {
+                        file: file.clone(),
+                        instrument: id.clone(),
+                        after: condition.map(|c| format!(" after {c}")).unwrap_or_default(),
+                    })?;
+            if let Err(e) = instrument.validate_answers(&answers) {
+                return Err(ScriptError::AnswersRejected {
+                    file: file.clone(),
+                    instrument: id.clone(),
+                    problems: match condition {
+                        Some(c) => format!("after {c}: {e}"),
+                        None => e.to_string(),
+                    },
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Whether running this script needs the speech models.
@@ -471,6 +565,31 @@ impl Script {
             }
         }
     }
+}
+
+/// The index of a `pause` event that no later `resume`, `skip` or `abort` of the block
+/// ends: the block would then halt for good and the virtual clock spin on. Events run in
+/// time order, ties in file order; with `repeat_every`, any `resume` comes round again.
+fn unresumed_pause(block: &BlockScript) -> Option<usize> {
+    let mut commands: Vec<(f64, usize, ExperimenterName)> = block
+        .events
+        .iter()
+        .enumerate()
+        .filter_map(|(i, e)| e.experimenter.map(|c| (e.at, i, c)))
+        .collect();
+    if block.repeat_every.is_some() && commands.iter().any(|c| c.2 == ExperimenterName::Resume) {
+        return None;
+    }
+    commands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut open = None;
+    for (_, i, command) in commands {
+        match command {
+            ExperimenterName::Pause => open = open.or(Some(i)),
+            ExperimenterName::Resume => open = None,
+            ExperimenterName::Skip | ExperimenterName::Abort => return None,
+        }
+    }
+    open
 }
 
 /// What a headless run did, for the command's summary.

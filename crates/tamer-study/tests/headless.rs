@@ -70,3 +70,95 @@ fn bad_scripts_name_the_field() {
         "{err}"
     );
 }
+
+#[test]
+fn a_pause_that_is_never_resumed_is_refused_at_load() {
+    let block = |events: serde_json::Value, repeat: Option<f64>| {
+        let mut b = serde_json::json!({ "events": events });
+        if let Some(r) = repeat {
+            b["repeat_every"] = r.into();
+        }
+        shipped_with(serde_json::json!({"nlp": b}))
+    };
+    let pause = |at: f64| serde_json::json!({"at": at, "experimenter": "pause"});
+    let resume = |at: f64| serde_json::json!({"at": at, "experimenter": "resume"});
+    let err = message(block(serde_json::json!([resume(1.0), pause(9.0)]), None));
+    assert!(
+        err.contains("test.json")
+            && err.contains("blocks.nlp.events[1].experimenter")
+            && err.contains("later `resume`"),
+        "{err}"
+    );
+    // File order does not matter, time does.
+    check(block(serde_json::json!([resume(12.0), pause(9.0)]), None)).unwrap();
+    // Repeating brings the resume round again.
+    check(block(
+        serde_json::json!([resume(1.0), pause(9.0)]),
+        Some(12.0),
+    ))
+    .unwrap();
+    let err = message(block(serde_json::json!([pause(9.0)]), Some(12.0)));
+    assert!(err.contains("blocks.nlp.events[0].experimenter"), "{err}");
+    check(block(
+        serde_json::json!([pause(2.0), {"at": 3.0, "experimenter": "skip"}]),
+        None,
+    ))
+    .unwrap();
+    let err = message(block(
+        serde_json::json!([{"at": -1.0, "key": "ArrowUp"}]),
+        None,
+    ));
+    assert!(
+        err.contains("blocks.nlp.events[0].at") && err.contains(">= 0"),
+        "{err}"
+    );
+}
+
+/// The shipped mountain-car script (complete answers for every form) with `blocks`.
+fn shipped_with(blocks: serde_json::Value) -> serde_json::Value {
+    let text = std::fs::read_to_string(protocols_dir().join("scripts/mountain_car_headless.json"))
+        .unwrap();
+    let mut script: serde_json::Value = serde_json::from_str(&text).unwrap();
+    script["blocks"] = blocks;
+    script
+}
+
+#[test]
+fn answers_are_checked_against_the_forms_at_load() {
+    let base = shipped_with(serde_json::json!({}));
+    check(base.clone()).unwrap();
+    let mut missing = base.clone();
+    missing["answers"].as_object_mut().unwrap().remove("nars");
+    let err = message(missing);
+    assert!(
+        err.contains("test.json") && err.contains("field `answers.nars`"),
+        "{err}"
+    );
+    let mut out_of_range = base.clone();
+    out_of_range["answers"]["nars"]["nars3"] = 9.into();
+    let err = message(out_of_range);
+    assert!(
+        err.contains("field `answers.nars`") && err.contains("nars3"),
+        "{err}"
+    );
+    let mut after = base.clone();
+    after["answers_after"]["nlp"]["sus"] = serde_json::json!({"sus1": 0});
+    let err = message(after);
+    assert!(
+        err.contains("field `answers.sus`") && err.contains("after nlp") && err.contains("sus1"),
+        "{err}"
+    );
+    let mut unknown = base.clone();
+    unknown["answers"]["panas"] = serde_json::json!({});
+    let err = message(unknown);
+    assert!(
+        err.contains("field `answers.panas`") && err.contains("nasa_tlx"),
+        "{err}"
+    );
+    let mut unknown = base.clone();
+    unknown["answers_after"]["nlp"]["nars"] = serde_json::json!({});
+    let err = message(unknown);
+    assert!(err.contains("field `answers_after.nlp.nars`"), "{err}");
+    // Declining consent reaches no form.
+    check(serde_json::json!({"consent": false})).unwrap();
+}
