@@ -4,7 +4,8 @@
 //! [`Record`]: a sequence number, the session clock's time and the [`Event`]. A line is
 //! written whole, then flushed and fsync'd, so a killed process loses at most the event it
 //! was writing. Nothing is ever overwritten: [`SessionLog::create`] refuses a participant
-//! who already has a log, and [`SessionLog::resume`] appends to it. [`read_log`] replays a
+//! whose log holds a record (one with none, left by a start that failed, is reused), and
+//! [`SessionLog::resume`] appends to it. [`read_log`] replays a
 //! log, tolerating (and reporting) a torn last line; on resume that fragment is moved to
 //! `session.torn-<bytes>.txt` next to the log so the log stays valid and nothing is lost.
 //! A [`SessionLog`] holds an exclusive lock on `session.lock` beside the log for its whole
@@ -429,8 +430,47 @@ pub fn refuse_shared_number(
     }
 }
 
+/// Moves a torn last line into `session.torn-<bytes>.txt` and cuts it off the log. A copy
+/// an interrupted earlier attempt left (empty or cut short, e.g. on a full disk) is
+/// completed rather than refused; a different fragment of the same name keeps its file.
+fn set_torn_tail_aside(path: &Path, contents: &LogContents) -> Result<(), StudyError> {
+    let Some(tail) = &contents.torn_tail else {
+        return Ok(());
+    };
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| StudyError::Io { path, source }
+    };
+    let mut aside;
+    let mut attempt = 1;
+    loop {
+        let name = match attempt {
+            1 => format!("session.torn-{}.txt", contents.valid_len),
+            n => format!("session.torn-{}-{n}.txt", contents.valid_len),
+        };
+        aside = path.with_file_name(name);
+        match std::fs::read(&aside) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => break,
+            Err(source) => return Err(io(&aside)(source)),
+            Ok(kept) if tail.starts_with(&kept) => break,
+            Ok(_) => attempt += 1,
+        }
+    }
+    // Whatever the file holds is a prefix of the tail, which is still in the log.
+    std::fs::write(&aside, tail)
+        .and_then(|()| File::open(&aside)?.sync_all())
+        .map_err(io(&aside))?;
+    let f = OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(io(path))?;
+    f.set_len(contents.valid_len)
+        .and_then(|()| f.sync_all())
+        .map_err(io(path))
+}
+
 impl SessionLog {
-    /// Starts a new log; refuses a participant who already has one.
+    /// Starts a new log; refuses a participant whose log holds a record.
     pub fn create(path: &Path, participant: &str) -> Result<Self, StudyError> {
         let io = |source| StudyError::Io {
             path: path.to_owned(),
@@ -440,20 +480,24 @@ impl SessionLog {
             std::fs::create_dir_all(dir).map_err(io)?;
         }
         let lock = lock_log(path)?;
-        let file = OpenOptions::new()
-            .append(true)
-            .create_new(true)
-            .open(path)
-            .map_err(|source| {
-                if source.kind() == std::io::ErrorKind::AlreadyExists {
-                    StudyError::ParticipantExists {
+        let file = match OpenOptions::new().append(true).create_new(true).open(path) {
+            Ok(file) => file,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                // A start that failed before its first record was written whole (a full
+                // disk) leaves an empty or torn file; a retry may reuse it. A log with any
+                // record is a session, to resume and never to overwrite.
+                let contents = read_log(path)?;
+                if !contents.records.is_empty() {
+                    return Err(StudyError::ParticipantExists {
                         participant: participant.to_owned(),
                         path: path.to_owned(),
-                    }
-                } else {
-                    io(source)
+                    });
                 }
-            })?;
+                set_torn_tail_aside(path, &contents)?;
+                OpenOptions::new().append(true).open(path).map_err(io)?
+            }
+            Err(source) => return Err(io(source)),
+        };
         Ok(Self {
             path: path.to_owned(),
             file,
@@ -480,27 +524,7 @@ impl SessionLog {
         let lock = lock_log(path)?;
         let contents = read_log(path)?;
         let torn = contents.torn_tail.as_ref().map(Vec::len);
-        if let Some(tail) = &contents.torn_tail {
-            let aside = path.with_file_name(format!("session.torn-{}.txt", contents.valid_len));
-            let mut f = OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&aside)
-                .map_err(|source| StudyError::Io {
-                    path: aside.clone(),
-                    source,
-                })?;
-            f.write_all(tail)
-                .and_then(|()| f.sync_all())
-                .map_err(|source| StudyError::Io {
-                    path: aside.clone(),
-                    source,
-                })?;
-            let f = OpenOptions::new().write(true).open(path).map_err(io)?;
-            f.set_len(contents.valid_len)
-                .and_then(|()| f.sync_all())
-                .map_err(io)?;
-        }
+        set_torn_tail_aside(path, &contents)?;
         let mut file = OpenOptions::new()
             .read(true)
             .append(true)
@@ -721,6 +745,66 @@ mod tests {
         refuse_shared_number(dir.path(), "demo", "P01", 1).unwrap();
         refuse_shared_number(dir.path(), "demo", "P02", 2).unwrap();
         refuse_shared_number(dir.path(), "other-protocol", "P1", 1).unwrap();
+    }
+
+    #[test]
+    fn a_retry_after_a_full_disk_reuses_what_no_record_reached_and_keeps_every_byte() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        // The first record never made it whole: an empty file, then half a line.
+        std::fs::write(&path, "").unwrap();
+        let mut log = SessionLog::create(&path, "P01").unwrap();
+        assert_eq!(log.append(0.0, Event::ConsentDeclined).unwrap().seq, 0);
+        drop(log);
+        let path = log_path(dir.path(), "demo", "P02");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, r#"{"seq":0,"time":0.0,"ev"#).unwrap();
+        let mut log = SessionLog::create(&path, "P02").unwrap();
+        log.append(0.0, Event::ConsentDeclined).unwrap();
+        drop(log);
+        assert_eq!(read_log(&path).unwrap().records.len(), 1);
+        let kept = std::fs::read_to_string(path.with_file_name("session.torn-0.txt")).unwrap();
+        assert_eq!(kept, r#"{"seq":0,"time":0.0,"ev"#);
+        // A log with a record is refused, and left as it was.
+        let before = std::fs::read(&path).unwrap();
+        assert!(matches!(
+            SessionLog::create(&path, "P02"),
+            Err(StudyError::ParticipantExists { .. })
+        ));
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+    }
+
+    #[test]
+    fn a_resume_completes_a_torn_copy_cut_short_and_keeps_a_different_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        let mut log = SessionLog::create(&path, "P01").unwrap();
+        log.append(0.0, Event::ConsentDeclined).unwrap();
+        drop(log);
+        let valid = std::fs::metadata(&path).unwrap().len();
+        let tail = br#"{"seq":1,"time":1.0,"event":"ke"#;
+        let aside = path.with_file_name(format!("session.torn-{valid}.txt"));
+        let append_tail = || {
+            let mut f = OpenOptions::new().append(true).open(&path).unwrap();
+            f.write_all(tail).unwrap();
+        };
+        // An earlier resume created the copy, then the disk filled before it was written.
+        append_tail();
+        std::fs::write(&aside, &tail[..5]).unwrap();
+        let (log, records, torn) = SessionLog::resume(&path).unwrap();
+        assert_eq!((records.len(), torn), (1, Some(31)));
+        drop(log);
+        assert_eq!(std::fs::read(&aside).unwrap(), tail);
+        // Another torn line at the same place, but different: both are kept.
+        let other = path.with_file_name(format!("session.torn-{valid}.txt"));
+        std::fs::write(&other, b"something else").unwrap();
+        append_tail();
+        SessionLog::resume(&path).unwrap();
+        assert_eq!(std::fs::read(&other).unwrap(), b"something else");
+        let second = path.with_file_name(format!("session.torn-{valid}-2.txt"));
+        assert_eq!(std::fs::read(&second).unwrap(), tail);
+        assert_eq!(std::fs::metadata(&path).unwrap().len(), valid);
     }
 
     #[test]
