@@ -11,6 +11,14 @@ fn main() -> std::process::ExitCode {
     };
     // Parsing starts no thread, so the settings can depend on the command.
     let args = cli::Cli::parse();
+    // Rust ignores SIGPIPE, so printing into a closed pipe (`... | head`) panicked. A
+    // command-line tool should end quietly there, as `cat` does; the window keeps the
+    // ignore, so a dropped socket is an error it handles, never its death.
+    #[cfg(unix)]
+    if !args.opens_window() {
+        // SAFETY: no other thread yet, and SIG_DFL is a valid disposition for SIGPIPE.
+        unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    }
     // SAFETY: still no other thread.
     unsafe { tamer_learner::prepare_process_for_small_networks(args.matmul_threads()) };
     match cli::run(args) {

@@ -139,3 +139,33 @@ fn a_participant_id_with_a_used_number_is_refused_naming_both() {
     }
     tamer_lab_ok(&headless_args("run", protocol, data_dir, script, "P02"));
 }
+
+#[test]
+fn printing_into_a_closed_pipe_ends_quietly() {
+    use std::io::BufRead;
+    use std::os::unix::process::ExitStatusExt;
+    let protocol = format!("{ROOT}/study_protocols/mountain_car.json");
+    // Far more lines than a pipe buffers, so the writer is still printing when `head` goes.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args([
+            "study",
+            "plan",
+            "--protocol",
+            &protocol,
+            "--participants",
+            "200000",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with("mountain-car ("), "{first}");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{err}");
+    assert_eq!(err, "");
+}

@@ -52,6 +52,11 @@ enum Command {
 }
 
 impl Cli {
+    /// Whether the command opens the study window (the default with no command).
+    pub fn opens_window(&self) -> bool {
+        matches!(self.command, None | Some(Command::Gui(_)))
+    }
+
     /// Threads for candle's matrix products: one, except when training the sentiment head,
     /// whose large batches gain from its `--threads`.
     pub fn matmul_threads(&self) -> usize {
