@@ -169,3 +169,36 @@ fn printing_into_a_closed_pipe_ends_quietly() {
     assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{err}");
     assert_eq!(err, "");
 }
+
+#[test]
+fn an_os_error_is_said_once() {
+    let out = tamer_lab(&["study", "plan", "--protocol", "/nonexistent/protocol.json"]);
+    assert!(!out.status.success());
+    assert_eq!(
+        String::from_utf8(out.stderr).unwrap(),
+        "error: /nonexistent/protocol.json: No such file or directory (os error 2)\n"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let protocol = short_protocol(dir.path(), 20, serde_json::json!({"episodes": 1}), 1, &[]);
+    let script = dir.path().join("speaks.json");
+    let speaks = serde_json::json!({
+        "answers": {"sus": sus(3)},
+        "blocks": {"nlp": {"events": [{"at": 1, "wav": "gone.wav"}]}}
+    });
+    std::fs::write(&script, speaks.to_string()).unwrap();
+    let data = dir.path().join("data");
+    let out = tamer_lab(&headless_args(
+        "run",
+        protocol.to_str().unwrap(),
+        data.to_str().unwrap(),
+        script.to_str().unwrap(),
+        "P01",
+    ));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert!(
+        err.contains("field `blocks.nlp.events[0].wav`: cannot open audio file ")
+            && err.ends_with("gone.wav: No such file or directory (os error 2)\n"),
+        "{err}"
+    );
+}

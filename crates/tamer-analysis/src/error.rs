@@ -6,7 +6,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum AnalysisError {
     /// The file could not be opened or read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -14,7 +14,7 @@ pub enum AnalysisError {
         source: std::io::Error,
     },
     /// The CSV parser rejected the file (ragged rows, bad quoting, ...).
-    #[error("{path} is not a valid CSV file: {source}")]
+    #[error("{path} is not a valid CSV file")]
     Csv {
         /// The file.
         path: PathBuf,

@@ -39,7 +39,7 @@ pub enum AudioError {
         reason: String,
     },
     /// A WAV file could not be opened at all.
-    #[error("cannot open audio file {}: {source}", path.display())]
+    #[error("cannot open audio file {}", path.display())]
     Open {
         /// The file.
         path: PathBuf,

@@ -48,7 +48,7 @@ pub fn find_protocols(dir: &Path) -> Vec<ProtocolEntry> {
     paths
         .into_iter()
         .map(|path| ProtocolEntry {
-            protocol: Protocol::load(&path).map_err(|e| e.to_string()),
+            protocol: Protocol::load(&path).map_err(|e| crate::error_text(&e)),
             path,
         })
         .collect()

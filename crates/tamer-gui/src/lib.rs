@@ -15,6 +15,19 @@ pub mod window;
 pub mod worker;
 
 pub use app::{AppConfig, GuiApp};
+
+/// An error with its causes, `error: cause: ...`, for a screen that shows one string:
+/// errors keep their causes' text out of their own message.
+pub fn error_text(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut cause = error.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
+}
 pub use window::{BenchReport, GpuError, WindowOptions, run_window};
 pub use worker::{
     Command, ManualClock, Published, SharedClock, StartRequest, Worker, WorkerConfig,

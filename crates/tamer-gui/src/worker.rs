@@ -488,7 +488,7 @@ impl State {
                 let mode = SegmentMode::Vad(VadConfig::default());
                 match tamer_audio::replay_wav(&path, self.now(), &mode) {
                     Ok(events) => self.recorded.extend(events),
-                    Err(e) => self.published.error = Some(e.to_string()),
+                    Err(e) => self.published.error = Some(crate::error_text(&e)),
                 }
             }
             Command::CloseSession => {
@@ -512,7 +512,7 @@ impl State {
         let protocol = match Protocol::load(&request.protocol) {
             Ok(p) => p,
             Err(e) => {
-                self.published.error = Some(e.to_string());
+                self.published.error = Some(crate::error_text(&e));
                 return;
             }
         };
@@ -546,7 +546,7 @@ impl State {
                 } else {
                     " (to continue that session, press Resume)"
                 };
-                self.published.error = Some(format!("{e}{hint}"));
+                self.published.error = Some(format!("{}{hint}", crate::error_text(&e)));
             }
         }
     }
@@ -556,7 +556,7 @@ impl State {
         if let Some(r) = &mut self.running
             && let Err(e) = step(&mut r.session, input, &*clock)
         {
-            self.published.error = Some(e.to_string());
+            self.published.error = Some(crate::error_text(&e));
         }
     }
 
@@ -695,7 +695,8 @@ fn speech_thread(
         Ok(p) => p,
         Err(e) => {
             let _ = results.send(SpeechMsg::Unavailable(format!(
-                "{e} ({})",
+                "{} ({})",
+                crate::error_text(&e),
                 tamer_models::INSTALL_HINT
             )));
             // Drain jobs so the worker's count of pending utterances stays right.
@@ -718,7 +719,7 @@ fn speech_thread(
                 end: utterance.end,
             },
             Err(e) => Heard::Failed {
-                reason: e.to_string(),
+                reason: crate::error_text(&e),
                 onset: utterance.onset,
                 end: utterance.end,
             },

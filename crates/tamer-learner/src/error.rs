@@ -25,7 +25,7 @@ pub enum LearnerError {
     )]
     ClockWentBackwards { time: f64, previous: f64 },
     /// The tensor library failed (a bug, not a user error).
-    #[error("tensor computation failed: {0}")]
+    #[error("tensor computation failed")]
     Tensor(#[from] candle_core::Error),
 }
 

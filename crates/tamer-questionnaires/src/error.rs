@@ -6,7 +6,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum QuestionnaireError {
     /// The instrument file or folder cannot be read at all.
-    #[error("cannot read questionnaire {}: {source}", path.display())]
+    #[error("cannot read questionnaire {}", path.display())]
     Read {
         /// The file or folder that was read.
         path: PathBuf,

@@ -55,7 +55,7 @@ pub enum SentimentError {
         reason: String,
     },
     /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file involved.
         path: PathBuf,
@@ -71,7 +71,7 @@ pub enum SentimentError {
         reason: String,
     },
     /// A tensor operation failed while running the encoder.
-    #[error("running the sentence encoder failed: {0}")]
+    #[error("running the sentence encoder failed")]
     Candle(#[from] candle_core::Error),
     /// The encoder's thread pool could not start.
     #[error("cannot start {threads} sentiment encoder threads: {reason}")]

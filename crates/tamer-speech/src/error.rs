@@ -42,10 +42,10 @@ pub enum SpeechError {
         partial: String,
     },
     /// whisper.cpp failed while transcribing.
-    #[error("whisper.cpp failed to transcribe: {source}\nwhisper.cpp said:\n{log}")]
+    #[error("whisper.cpp failed to transcribe: {reason}\nwhisper.cpp said:\n{log}")]
     Transcribe {
-        /// whisper-rs's error.
-        source: whisper_rs::WhisperError,
+        /// whisper-rs's error: in the message, before the log, so not a `source()`.
+        reason: whisper_rs::WhisperError,
         /// whisper.cpp's log of the attempt.
         log: String,
     },

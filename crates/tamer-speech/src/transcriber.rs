@@ -357,12 +357,12 @@ impl Transcriber {
             elapsed_s,
             partial,
         };
-        if let Err(source) = outcome {
+        if let Err(reason) = outcome {
             if Instant::now() >= deadline.0 {
                 return Err(runaway(tokens, text));
             }
             return Err(SpeechError::Transcribe {
-                source,
+                reason,
                 log: whisper_log::take(),
             });
         }

@@ -1,11 +1,13 @@
 //! What can go wrong in a study session; each error names the file, field or input at fault.
+//! An error with a cause returns it from `source()` and leaves its text out of its own
+//! message, so a printed chain (anyhow's `{:#}`) says each reason once.
 use std::path::PathBuf;
 
 /// Errors of the study engine.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
     /// A file or folder could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file or folder.
         path: PathBuf,
@@ -117,9 +119,9 @@ pub enum StudyError {
     #[error(transparent)]
     Questionnaire(#[from] tamer_questionnaires::QuestionnaireError),
     /// The learner refused a request (a bug or a bad protocol value).
-    #[error("learner: {0}")]
+    #[error(transparent)]
     Learner(#[from] tamer_learner::LearnerError),
     /// The environment refused a request.
-    #[error("environment: {0}")]
+    #[error(transparent)]
     Env(#[from] tamer_env::EnvError),
 }

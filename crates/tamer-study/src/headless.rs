@@ -201,7 +201,7 @@ pub struct Clips {
 #[derive(Debug, thiserror::Error)]
 pub enum ScriptError {
     /// The file could not be read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The script file.
         path: PathBuf,
@@ -231,7 +231,7 @@ pub enum ScriptError {
         problem: String,
     },
     /// A WAV file the script names is missing or unreadable.
-    #[error("{file}: field `{field}`: {source}")]
+    #[error("{file}: field `{field}`")]
     Wav {
         /// The script file.
         file: String,
