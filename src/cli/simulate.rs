@@ -287,7 +287,7 @@ impl SentimentScorer for SharedModel {
         if let Some(&score) = known.get(text) {
             return Ok(score);
         }
-        let score = model.score(text).map_err(|e| e.to_string())?;
+        let score = model.score(text).map_err(|e| tamer_study::error_text(&e))?;
         known.insert(text.to_owned(), score);
         Ok(score)
     }

@@ -15,6 +15,8 @@ pub mod window;
 pub mod worker;
 
 pub use app::{AppConfig, GuiApp};
+
+pub use tamer_study::error_text;
 pub use window::{BenchReport, GpuError, WindowOptions, run_window};
 pub use worker::{
     Command, ManualClock, Published, SharedClock, StartRequest, Worker, WorkerConfig,

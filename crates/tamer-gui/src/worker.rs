@@ -484,7 +484,7 @@ impl State {
                 let mode = SegmentMode::Vad(VadConfig::default());
                 match tamer_audio::replay_wav(&path, self.now(), &mode) {
                     Ok(events) => self.recorded.extend(events),
-                    Err(e) => self.published.error = Some(e.to_string()),
+                    Err(e) => self.published.error = Some(crate::error_text(&e)),
                 }
             }
             Command::CloseSession => {
@@ -508,7 +508,7 @@ impl State {
         let protocol = match Protocol::load(&request.protocol) {
             Ok(p) => p,
             Err(e) => {
-                self.published.error = Some(e.to_string());
+                self.published.error = Some(crate::error_text(&e));
                 return;
             }
         };
@@ -542,7 +542,7 @@ impl State {
                 } else {
                     " (to continue that session, press Resume)"
                 };
-                self.published.error = Some(format!("{e}{hint}"));
+                self.published.error = Some(format!("{}{hint}", crate::error_text(&e)));
             }
         }
     }
@@ -552,7 +552,7 @@ impl State {
         if let Some(r) = &mut self.running
             && let Err(e) = step(&mut r.session, input, &*clock)
         {
-            self.published.error = Some(e.to_string());
+            self.published.error = Some(crate::error_text(&e));
         }
     }
 
@@ -691,7 +691,8 @@ fn speech_thread(
         Ok(p) => p,
         Err(e) => {
             let _ = results.send(SpeechMsg::Unavailable(format!(
-                "{e} ({})",
+                "{} ({})",
+                crate::error_text(&e),
                 tamer_models::INSTALL_HINT
             )));
             // Drain jobs so the worker's count of pending utterances stays right.
@@ -714,7 +715,7 @@ fn speech_thread(
                 end: utterance.end,
             },
             Err(e) => Heard::Failed {
-                reason: e.to_string(),
+                reason: crate::error_text(&e),
                 onset: utterance.onset,
                 end: utterance.end,
             },

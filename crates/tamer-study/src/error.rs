@@ -1,11 +1,13 @@
 //! What can go wrong in a study session; each error names the file, field or input at fault.
+//! An error with a cause returns it from `source()` and leaves its text out of its own
+//! message, so a printed chain (anyhow's `{:#}`) says each reason once.
 use std::path::PathBuf;
 
 /// Errors of the study engine.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
     /// A file or folder could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file or folder.
         path: PathBuf,
@@ -50,6 +52,33 @@ pub enum StudyError {
         /// The existing log.
         path: PathBuf,
     },
+    /// Another writer (a running session, in this or another process) has the log open.
+    #[error(
+        "{}: the session log is in use by {}; wait for that session to end or close it, then try again",
+        path.display(),
+        pid.map_or_else(|| "another process".to_owned(), |pid| format!("process {pid}"))
+    )]
+    LogInUse {
+        /// The log file.
+        path: PathBuf,
+        /// The process holding the lock, when it had written its pid.
+        pid: Option<u32>,
+    },
+    /// Another participant id of the protocol has the same number (and so the same order).
+    #[error(
+        "participant id '{participant}' has number {number}, which participant '{other}' already has ({}); they would get the same condition order: resume '{other}', or give an id with an unused number",
+        path.display()
+    )]
+    NumberTaken {
+        /// The id given.
+        participant: String,
+        /// Its number.
+        number: u32,
+        /// The id that has that number already.
+        other: String,
+        /// That participant's log.
+        path: PathBuf,
+    },
     /// Resuming was asked for but there is no log.
     #[error("no session log to resume at {}", path.display())]
     NothingToResume {
@@ -90,10 +119,10 @@ pub enum StudyError {
     #[error(transparent)]
     Questionnaire(#[from] tamer_questionnaires::QuestionnaireError),
     /// The learner refused a request (a bug or a bad protocol value).
-    #[error("learner: {0}")]
+    #[error(transparent)]
     Learner(#[from] tamer_learner::LearnerError),
     /// The environment refused a request.
-    #[error("environment: {0}")]
+    #[error(transparent)]
     Env(#[from] tamer_env::EnvError),
     /// The training loop stopped (the learner or the environment refused an input).
     #[error(transparent)]

@@ -51,6 +51,19 @@ pub mod recorded;
 pub mod session;
 
 pub use clock::{Clock, SystemClock, VirtualClock};
+
+/// An error with its causes, `error: cause: ...`, for a place that shows one string:
+/// errors keep their causes' text out of their own message.
+pub fn error_text(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut cause = error.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
+}
 pub use error::StudyError;
 pub use headless::{RunSummary, Script, ScriptError, modelled_speech_timing, run_script};
 pub use order::{OrderPolicy, PlanRow, participant_id, participant_number, williams_square};

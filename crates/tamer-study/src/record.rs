@@ -4,14 +4,18 @@
 //! [`Record`]: a sequence number, the session clock's time and the [`Event`]. A line is
 //! written whole, then flushed and fsync'd, so a killed process loses at most the event it
 //! was writing. Nothing is ever overwritten: [`SessionLog::create`] refuses a participant
-//! who already has a log, and [`SessionLog::resume`] appends to it. [`read_log`] replays a
+//! whose log holds a record (one with none, left by a start that failed, is reused), and
+//! [`SessionLog::resume`] appends to it. [`read_log`] replays a
 //! log, tolerating (and reporting) a torn last line; on resume that fragment is moved to
 //! `session.torn-<bytes>.txt` next to the log so the log stays valid and nothing is lost.
+//! A [`SessionLog`] holds an exclusive lock on `session.lock` beside the log for its whole
+//! life, so a second writer (another `study resume`, the GUI) is refused instead of
+//! interleaving its events with the first one's.
 
 use crate::StudyError;
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
-use std::io::Write;
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use tamer_learner::Condition;
 use tamer_questionnaires::{Answers, Scores};
@@ -19,6 +23,10 @@ use tamer_training::{EndReason, ExperimenterCommand, HaltReason};
 
 /// The log's file name inside the participant folder.
 pub const LOG_FILE: &str = "session.jsonl";
+
+/// The lock file beside the log: locked while a writer has the log open, and holding
+/// that writer's pid so a refused one can say who has it.
+pub const LOCK_FILE: &str = "session.lock";
 
 /// Where a feedback event came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -342,6 +350,8 @@ pub enum Durability {
 pub struct SessionLog {
     path: PathBuf,
     file: File,
+    /// Locked for as long as the writer lives; dropping it releases the lock.
+    _lock: File,
     next_seq: u64,
     durability: Durability,
     last_sync: std::time::Instant,
@@ -352,8 +362,116 @@ pub fn log_path(data_dir: &Path, protocol_id: &str, participant: &str) -> PathBu
     data_dir.join(protocol_id).join(participant).join(LOG_FILE)
 }
 
+/// Takes the exclusive lock that guards the log at `log`, and writes our pid into it.
+/// The OS drops the lock when the process dies, so a killed session never leaves it held.
+fn lock_log(log: &Path) -> Result<File, StudyError> {
+    let lock_path = log.with_file_name(LOCK_FILE);
+    let io = |source| StudyError::Io {
+        path: lock_path.clone(),
+        source,
+    };
+    let mut lock = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&lock_path)
+        .map_err(io)?;
+    match lock.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let mut text = String::new();
+            // The holder may not have written its pid yet; it is then unknown.
+            let _ = lock.read_to_string(&mut text);
+            return Err(StudyError::LogInUse {
+                path: log.to_owned(),
+                pid: text.trim().parse().ok(),
+            });
+        }
+        Err(std::fs::TryLockError::Error(source)) => return Err(io(source)),
+    }
+    lock.set_len(0)
+        .and_then(|()| lock.write_all(std::process::id().to_string().as_bytes()))
+        .map_err(io)?;
+    Ok(lock)
+}
+
+/// Refuses a new participant id whose number another participant of the protocol already
+/// has: `P1`, `p01`, `P001` and `A-1` would all get participant 1's condition order and
+/// silently break the counterbalancing.
+pub fn refuse_shared_number(
+    data_dir: &Path,
+    protocol_id: &str,
+    participant: &str,
+    number: u32,
+) -> Result<(), StudyError> {
+    let dir = data_dir.join(protocol_id);
+    let entries = match std::fs::read_dir(&dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(source) => return Err(StudyError::Io { path: dir, source }),
+    };
+    let mut taken: Vec<String> = entries
+        .flatten()
+        .filter(|e| e.path().join(LOG_FILE).is_file())
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|other| {
+            other != participant && crate::participant_number(other).ok() == Some(number)
+        })
+        .collect();
+    taken.sort();
+    match taken.into_iter().next() {
+        None => Ok(()),
+        Some(other) => Err(StudyError::NumberTaken {
+            participant: participant.to_owned(),
+            number,
+            path: dir.join(&other).join(LOG_FILE),
+            other,
+        }),
+    }
+}
+
+/// Moves a torn last line into `session.torn-<bytes>.txt` and cuts it off the log. A copy
+/// an interrupted earlier attempt left (empty or cut short, e.g. on a full disk) is
+/// completed rather than refused; a different fragment of the same name keeps its file.
+fn set_torn_tail_aside(path: &Path, contents: &LogContents) -> Result<(), StudyError> {
+    let Some(tail) = &contents.torn_tail else {
+        return Ok(());
+    };
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| StudyError::Io { path, source }
+    };
+    let mut aside;
+    let mut attempt = 1;
+    loop {
+        let name = match attempt {
+            1 => format!("session.torn-{}.txt", contents.valid_len),
+            n => format!("session.torn-{}-{n}.txt", contents.valid_len),
+        };
+        aside = path.with_file_name(name);
+        match std::fs::read(&aside) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => break,
+            Err(source) => return Err(io(&aside)(source)),
+            Ok(kept) if tail.starts_with(&kept) => break,
+            Ok(_) => attempt += 1,
+        }
+    }
+    // Whatever the file holds is a prefix of the tail, which is still in the log.
+    std::fs::write(&aside, tail)
+        .and_then(|()| File::open(&aside)?.sync_all())
+        .map_err(io(&aside))?;
+    let f = OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(io(path))?;
+    f.set_len(contents.valid_len)
+        .and_then(|()| f.sync_all())
+        .map_err(io(path))
+}
+
 impl SessionLog {
-    /// Starts a new log; refuses a participant who already has one.
+    /// Starts a new log; refuses a participant whose log holds a record.
     pub fn create(path: &Path, participant: &str) -> Result<Self, StudyError> {
         let io = |source| StudyError::Io {
             path: path.to_owned(),
@@ -362,23 +480,29 @@ impl SessionLog {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(io)?;
         }
-        let file = OpenOptions::new()
-            .append(true)
-            .create_new(true)
-            .open(path)
-            .map_err(|source| {
-                if source.kind() == std::io::ErrorKind::AlreadyExists {
-                    StudyError::ParticipantExists {
+        let lock = lock_log(path)?;
+        let file = match OpenOptions::new().append(true).create_new(true).open(path) {
+            Ok(file) => file,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                // A start that failed before its first record was written whole (a full
+                // disk) leaves an empty or torn file; a retry may reuse it. A log with any
+                // record is a session, to resume and never to overwrite.
+                let contents = read_log(path)?;
+                if !contents.records.is_empty() {
+                    return Err(StudyError::ParticipantExists {
                         participant: participant.to_owned(),
                         path: path.to_owned(),
-                    }
-                } else {
-                    io(source)
+                    });
                 }
-            })?;
+                set_torn_tail_aside(path, &contents)?;
+                OpenOptions::new().append(true).open(path).map_err(io)?
+            }
+            Err(source) => return Err(io(source)),
+        };
         Ok(Self {
             path: path.to_owned(),
             file,
+            _lock: lock,
             next_seq: 0,
             durability: Durability::EveryEvent,
             last_sync: std::time::Instant::now(),
@@ -397,35 +521,35 @@ impl SessionLog {
             path: path.to_owned(),
             source,
         };
+        // Locked before reading, so no other writer can append after what we read.
+        let lock = lock_log(path)?;
         let contents = read_log(path)?;
         let torn = contents.torn_tail.as_ref().map(Vec::len);
-        if let Some(tail) = &contents.torn_tail {
-            let aside = path.with_file_name(format!("session.torn-{}.txt", contents.valid_len));
-            let mut f = OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&aside)
-                .map_err(|source| StudyError::Io {
-                    path: aside.clone(),
-                    source,
-                })?;
-            f.write_all(tail)
-                .and_then(|()| f.sync_all())
-                .map_err(|source| StudyError::Io {
-                    path: aside.clone(),
-                    source,
-                })?;
-            let f = OpenOptions::new().write(true).open(path).map_err(io)?;
-            f.set_len(contents.valid_len)
-                .and_then(|()| f.sync_all())
+        set_torn_tail_aside(path, &contents)?;
+        let mut file = OpenOptions::new()
+            .read(true)
+            .append(true)
+            .open(path)
+            .map_err(io)?;
+        // A last record written whole but for its newline parses, and the next append
+        // would be glued onto it: end the line first.
+        if contents.valid_len > 0 {
+            let mut last = [0u8];
+            file.seek(SeekFrom::Start(contents.valid_len - 1))
+                .and_then(|_| file.read_exact(&mut last))
                 .map_err(io)?;
+            if last[0] != b'\n' {
+                file.write_all(b"\n")
+                    .and_then(|()| file.sync_data())
+                    .map_err(io)?;
+            }
         }
-        let file = OpenOptions::new().append(true).open(path).map_err(io)?;
         let next_seq = contents.records.last().map_or(0, |r| r.seq + 1);
         Ok((
             Self {
                 path: path.to_owned(),
                 file,
+                _lock: lock,
                 next_seq,
                 durability: Durability::EveryEvent,
                 last_sync: std::time::Instant::now(),
@@ -531,6 +655,157 @@ mod tests {
             .collect();
         assert_eq!(torn_files.len(), 1);
         assert_eq!(std::fs::read(torn_files[0].path()).unwrap().len(), 31);
+    }
+
+    #[test]
+    fn a_log_has_one_writer_at_a_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        let mut first = SessionLog::create(&path, "P01").unwrap();
+        first.append(0.0, Event::ConsentDeclined).unwrap();
+        let err = match SessionLog::resume(&path) {
+            Err(e @ StudyError::LogInUse { .. }) => e,
+            other => panic!("{other:?}"),
+        };
+        let pid = std::process::id();
+        assert!(
+            matches!(err, StudyError::LogInUse { pid: Some(p), .. } if p == pid),
+            "{err:?}"
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains("demo/P01/session.jsonl") && text.contains(&format!("process {pid}")),
+            "{text}"
+        );
+        assert!(matches!(
+            SessionLog::create(&path, "P01"),
+            Err(StudyError::LogInUse { .. })
+        ));
+        // The refused writers wrote nothing.
+        assert_eq!(read_log(&path).unwrap().records.len(), 1);
+        drop(first);
+        let (mut second, records, _) = SessionLog::resume(&path).unwrap();
+        assert_eq!(records.len(), 1);
+        assert_eq!(second.append(1.0, Event::SessionFinished).unwrap().seq, 1);
+    }
+
+    #[test]
+    fn a_last_record_without_its_newline_is_ended_before_the_next_append() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        let mut log = SessionLog::create(&path, "P01").unwrap();
+        log.append(0.0, Event::ConsentDeclined).unwrap();
+        log.append(
+            1.0,
+            Event::Key {
+                key: "ArrowUp".into(),
+            },
+        )
+        .unwrap();
+        drop(log);
+        // A write cut off just before its newline.
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 1]).unwrap();
+        let (mut log, records, torn) = SessionLog::resume(&path).unwrap();
+        assert_eq!((records.len(), torn), (2, None));
+        log.append(2.0, Event::SessionFinished).unwrap();
+        drop(log);
+        let contents = read_log(&path).unwrap();
+        let seqs: Vec<u64> = contents.records.iter().map(|r| r.seq).collect();
+        assert_eq!(seqs, [0, 1, 2]);
+        assert_eq!(contents.records[2].event, Event::SessionFinished);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().count(), 3);
+        assert!(
+            text.ends_with("\"event\":\"session_finished\"}\n"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn an_id_whose_number_another_id_has_is_refused_naming_both() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = log_path(dir.path(), "demo", "P01");
+        SessionLog::create(&first, "P01").unwrap();
+        // A folder without a log is nobody's.
+        std::fs::create_dir_all(dir.path().join("demo/P2")).unwrap();
+        for (id, number) in [("p01", 1), ("P1", 1), ("P001", 1), ("A-1", 1)] {
+            match refuse_shared_number(dir.path(), "demo", id, number) {
+                Err(e @ StudyError::NumberTaken { .. }) => {
+                    let text = e.to_string();
+                    assert!(
+                        text.contains(&format!("'{id}'"))
+                            && text.contains("'P01'")
+                            && text.contains("number 1"),
+                        "{text}"
+                    );
+                }
+                other => panic!("{id}: {other:?}"),
+            }
+        }
+        refuse_shared_number(dir.path(), "demo", "P01", 1).unwrap();
+        refuse_shared_number(dir.path(), "demo", "P02", 2).unwrap();
+        refuse_shared_number(dir.path(), "other-protocol", "P1", 1).unwrap();
+    }
+
+    #[test]
+    fn a_retry_after_a_full_disk_reuses_what_no_record_reached_and_keeps_every_byte() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        // The first record never made it whole: an empty file, then half a line.
+        std::fs::write(&path, "").unwrap();
+        let mut log = SessionLog::create(&path, "P01").unwrap();
+        assert_eq!(log.append(0.0, Event::ConsentDeclined).unwrap().seq, 0);
+        drop(log);
+        let path = log_path(dir.path(), "demo", "P02");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, r#"{"seq":0,"time":0.0,"ev"#).unwrap();
+        let mut log = SessionLog::create(&path, "P02").unwrap();
+        log.append(0.0, Event::ConsentDeclined).unwrap();
+        drop(log);
+        assert_eq!(read_log(&path).unwrap().records.len(), 1);
+        let kept = std::fs::read_to_string(path.with_file_name("session.torn-0.txt")).unwrap();
+        assert_eq!(kept, r#"{"seq":0,"time":0.0,"ev"#);
+        // A log with a record is refused, and left as it was.
+        let before = std::fs::read(&path).unwrap();
+        assert!(matches!(
+            SessionLog::create(&path, "P02"),
+            Err(StudyError::ParticipantExists { .. })
+        ));
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+    }
+
+    #[test]
+    fn a_resume_completes_a_torn_copy_cut_short_and_keeps_a_different_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        let mut log = SessionLog::create(&path, "P01").unwrap();
+        log.append(0.0, Event::ConsentDeclined).unwrap();
+        drop(log);
+        let valid = std::fs::metadata(&path).unwrap().len();
+        let tail = br#"{"seq":1,"time":1.0,"event":"ke"#;
+        let aside = path.with_file_name(format!("session.torn-{valid}.txt"));
+        let append_tail = || {
+            let mut f = OpenOptions::new().append(true).open(&path).unwrap();
+            f.write_all(tail).unwrap();
+        };
+        // An earlier resume created the copy, then the disk filled before it was written.
+        append_tail();
+        std::fs::write(&aside, &tail[..5]).unwrap();
+        let (log, records, torn) = SessionLog::resume(&path).unwrap();
+        assert_eq!((records.len(), torn), (1, Some(31)));
+        drop(log);
+        assert_eq!(std::fs::read(&aside).unwrap(), tail);
+        // Another torn line at the same place, but different: both are kept.
+        let other = path.with_file_name(format!("session.torn-{valid}.txt"));
+        std::fs::write(&other, b"something else").unwrap();
+        append_tail();
+        SessionLog::resume(&path).unwrap();
+        assert_eq!(std::fs::read(&other).unwrap(), b"something else");
+        let second = path.with_file_name(format!("session.torn-{valid}-2.txt"));
+        assert_eq!(std::fs::read(&second).unwrap(), tail);
+        assert_eq!(std::fs::metadata(&path).unwrap().len(), valid);
     }
 
     #[test]

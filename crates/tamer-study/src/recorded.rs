@@ -14,6 +14,10 @@ use tamer_speech::{SpeechError, SpeechPipeline};
 use tamer_teacher::{PhraseBank, Utterance as Phrase};
 use tamer_training::{Micros, SpeechSeam, Spoken, micros};
 
+/// Each utterance's transcript and score by its samples ([`samples_key`]); `None`: it
+/// held no words.
+pub(crate) type HeardCache = HashMap<u64, Option<(String, f64)>>;
+
 /// What the capture pipeline reports of a recording.
 pub(crate) enum Heard {
     /// The detector is sure speech started at this onset.
@@ -95,7 +99,7 @@ pub fn utterance_event(
 pub struct RecordedSpeech {
     pipeline: Arc<Mutex<SpeechPipeline>>,
     clips: Arc<HashMap<String, Audio16k>>,
-    heard: Arc<Mutex<HashMap<u64, Option<(String, f64)>>>>,
+    heard: Arc<Mutex<HeardCache>>,
     /// Silence before the speech in each clip, seconds.
     lead: f64,
     mode: SegmentMode,
@@ -124,7 +128,7 @@ impl RecordedSpeech {
                 ));
             };
             let path = dir.join(file);
-            let audio = tamer_audio::load_wav(&path).map_err(|e| format!("{e}"))?;
+            let audio = tamer_audio::load_wav(&path).map_err(|e| crate::error_text(&e))?;
             clips.insert(phrase.text.clone(), audio);
         }
         Ok(Self {
@@ -159,7 +163,7 @@ impl RecordedSpeech {
                 result
             }
         };
-        utterance_event(result, u.onset, u.end).map_err(|e| e.to_string())
+        utterance_event(result, u.onset, u.end).map_err(|e| crate::error_text(&e))
     }
 }
 

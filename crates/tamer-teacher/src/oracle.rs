@@ -201,6 +201,22 @@ impl Oracle for ReachOracle {
     }
 }
 
+/// The oracle for an environment; build it once and share it (MountainCar's value
+/// iteration takes a second or two).
+pub fn oracle_for(env: EnvKind) -> Arc<dyn Oracle> {
+    match env {
+        EnvKind::MountainCar => {
+            Arc::new(MountainCarOracle::new(MountainCarOracleConfig::default()))
+        }
+        EnvKind::Reach => Arc::new(ReachOracle {
+            directions: (0..7)
+                .map(|a| ReachArm::action_direction(a).expect("the arm has 7 actions"))
+                .collect(),
+            step_size: ReachConfig::default().step_size,
+        }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -283,21 +299,5 @@ mod tests {
         let short = [0.3, 0.1, 0.2, 0.0, 0.0, 0.0, 0.3, 0.1, 0.22];
         assert_close(oracle.judge(&short, 4), 1.2);
         assert_close(oracle.judge(&short, 6), 2.0);
-    }
-}
-
-/// The oracle for an environment; build it once and share it (MountainCar's value
-/// iteration takes a second or two).
-pub fn oracle_for(env: EnvKind) -> Arc<dyn Oracle> {
-    match env {
-        EnvKind::MountainCar => {
-            Arc::new(MountainCarOracle::new(MountainCarOracleConfig::default()))
-        }
-        EnvKind::Reach => Arc::new(ReachOracle {
-            directions: (0..7)
-                .map(|a| ReachArm::action_direction(a).expect("the arm has 7 actions"))
-                .collect(),
-            step_size: ReachConfig::default().step_size,
-        }),
     }
 }
