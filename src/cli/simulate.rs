@@ -9,7 +9,6 @@
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -555,34 +554,26 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         .expect("valid template"),
     );
     bar.set_message(format!("{} seeds on {jobs} jobs", seeds.len()));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .context("starting the worker threads")?;
-    let per_seed: Vec<SeedFile> = pool.install(|| {
-        seeds
-            .par_iter()
-            .map(|&seed| {
-                let mut results = Vec::with_capacity(groups.len());
-                for g in &groups {
-                    let mut make_seam = seam.clone();
-                    let make_seam: &mut SeamFactory<'_> = &mut make_seam;
-                    let result = run_seed(&g.config, oracle.clone(), seed, make_seam, &mut || {
-                        bar.inc(1)
-                    })
-                    .with_context(|| {
-                        format!("{} with the {} teacher, seed {seed}", g.variant, g.teacher)
-                    })?;
-                    results.push(result);
-                }
-                Ok(SeedFile {
-                    run: header.clone(),
-                    seed,
-                    groups: results,
-                })
+    let run_one = |seed: u64| -> anyhow::Result<SeedFile> {
+        let mut results = Vec::with_capacity(groups.len());
+        for g in &groups {
+            let mut make_seam = seam.clone();
+            let make_seam: &mut SeamFactory<'_> = &mut make_seam;
+            let result = run_seed(&g.config, oracle.clone(), seed, make_seam, &mut || {
+                bar.inc(1)
             })
-            .collect::<anyhow::Result<Vec<_>>>()
-    })?;
+            .with_context(|| {
+                format!("{} with the {} teacher, seed {seed}", g.variant, g.teacher)
+            })?;
+            results.push(result);
+        }
+        Ok(SeedFile {
+            run: header.clone(),
+            seed,
+            groups: results,
+        })
+    };
+    let per_seed = in_parallel(&seeds, jobs, run_one)?;
     bar.finish_and_clear();
     eprintln!(
         "{} seeds x {} groups in {:.1} s on {jobs} jobs",
@@ -597,6 +588,41 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     report(&header, per_seed, args.json, args.out.as_deref())
+}
+
+/// `work` for every seed on `jobs` plain threads, each taking the next seed when it is
+/// free; the results in seed order. Plain threads rather than a work-stealing pool: the
+/// sentiment model parallelises inside a shared scorer's lock, and a stealing worker
+/// waiting there could start another seed that wants the same lock.
+fn in_parallel<T: Send>(
+    seeds: &[u64],
+    jobs: usize,
+    work: impl Fn(u64) -> anyhow::Result<T> + Sync,
+) -> anyhow::Result<Vec<T>> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done: Mutex<Vec<Option<anyhow::Result<T>>>> =
+        Mutex::new((0..seeds.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, seeds.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&seed) = seeds.get(i) else { break };
+                    let result = work(seed);
+                    let failed = result.is_err();
+                    done.lock().expect("no worker panicked")[i] = Some(result);
+                    if failed {
+                        next.store(seeds.len(), std::sync::atomic::Ordering::Relaxed);
+                    }
+                }
+            });
+        }
+    });
+    done.into_inner()
+        .expect("no worker panicked")
+        .into_iter()
+        .flatten()
+        .collect()
 }
 
 /// `I/N`: shard I (0-based) of N.
