@@ -3,18 +3,8 @@
 use std::process::Command;
 
 fn simulate(args: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
-        .arg("simulate")
-        .args(args)
-        .arg("--json")
-        .output()
-        .expect("tamer-lab runs");
-    assert!(
-        out.status.success(),
-        "simulate {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("simulate --json prints one JSON object")
+    let out = simulate_raw(&[args, &["--json"]].concat());
+    serde_json::from_str(&out).expect("simulate --json prints one JSON object")
 }
 
 #[test]
