@@ -53,8 +53,7 @@ use crate::recorded::{Heard, HeardCache, capture, samples_key, utterance_event};
 use crate::session::Block;
 use crate::session::{ExperimenterCommand, Input, Screen, Session, UtteranceEvent, step};
 use serde::Deserialize;
-use std::cmp::Ordering;
-use std::collections::{BTreeMap, BinaryHeap, HashMap};
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tamer_audio::{Audio16k, SegmentMode, Utterance, VadConfig};
@@ -65,7 +64,7 @@ use tamer_teacher::{
     BankRatingScorer, Oracle, PersonModel, PhraseBank, SentimentScorer,
     Utterance as TeacherUtterance,
 };
-use tamer_training::participant::Voice;
+use tamer_training::participant::{Planned, Voice};
 use tamer_training::seeds::RunSeeds;
 use tamer_training::{
     BlockInput, Chair, Micros, ModelledSpeech, Occupant, ShownStep, SimulatedParticipant,
@@ -665,33 +664,6 @@ enum Due {
     Score(Utterance),
 }
 
-struct Scheduled {
-    time: Micros,
-    order: u64,
-    due: Due,
-}
-
-impl PartialEq for Scheduled {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
-    }
-}
-impl Eq for Scheduled {}
-impl PartialOrd for Scheduled {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Scheduled {
-    /// Earliest first in a max-heap; ties in insertion order.
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .time
-            .cmp(&self.time)
-            .then(other.order.cmp(&self.order))
-    }
-}
-
 /// Runs `session` to its end (or until the script aborts it) on `clock`.
 ///
 /// `speech` is needed when the script plays WAV files or a teacher scores with the
@@ -907,19 +879,13 @@ struct ScriptOccupant<'a, 's, 'p> {
     ctx: &'a mut Runner<'s, 'p>,
     plan: &'s BlockScript,
     mode: SegmentMode,
-    queue: BinaryHeap<Scheduled>,
-    order: u64,
+    queue: Planned<Due>,
     teacher: Option<ScriptTeacher<'s>>,
 }
 
 impl ScriptOccupant<'_, '_, '_> {
     fn push(&mut self, time: Micros, due: Due) {
-        self.order += 1;
-        self.queue.push(Scheduled {
-            time,
-            order: self.order,
-            due,
-        });
+        self.queue.push(time, due);
     }
 }
 
@@ -1001,7 +967,7 @@ impl Occupant for ScriptOccupant<'_, '_, '_> {
     type Error = ScriptError;
 
     fn next_at(&self) -> Option<Micros> {
-        self.queue.peek().map(|s| s.time)
+        self.queue.next_at()
     }
 
     fn watch(&mut self, shown: &[ShownStep]) -> Result<(), ScriptError> {
@@ -1038,8 +1004,7 @@ impl Occupant for ScriptOccupant<'_, '_, '_> {
     }
 
     fn pop_due(&mut self, at: Micros) -> Result<Option<BlockInput>, ScriptError> {
-        while self.queue.peek().is_some_and(|s| s.time <= at) {
-            let Scheduled { time, due, .. } = self.queue.pop().expect("peeked");
+        while let Some((time, due)) = self.queue.pop_due(at) {
             match due {
                 Due::Script(i) => {
                     let e = &self.plan.events[i];
@@ -1133,8 +1098,7 @@ fn train(
         ctx,
         plan,
         mode,
-        queue: BinaryHeap::new(),
-        order: 0,
+        queue: Planned::default(),
         teacher,
     };
     for (i, e) in plan.events.iter().enumerate() {

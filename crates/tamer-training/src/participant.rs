@@ -190,57 +190,65 @@ pub fn nearest_key(keys: &[(String, f64)], value: f64) -> Option<String> {
         .map(|(k, _)| k.clone())
 }
 
-/// Inputs planned for later, earliest first, ties in the order planned.
-#[derive(Default)]
-pub struct Planned {
-    heap: BinaryHeap<PlannedInput>,
+/// Things planned for later, earliest first, ties in the order planned.
+pub struct Planned<T = BlockInput> {
+    heap: BinaryHeap<PlannedItem<T>>,
     order: u64,
 }
 
-struct PlannedInput {
+struct PlannedItem<T> {
     at: Micros,
     order: u64,
-    input: BlockInput,
+    item: T,
 }
 
-impl PartialEq for PlannedInput {
+impl<T> PartialEq for PlannedItem<T> {
     fn eq(&self, other: &Self) -> bool {
         self.cmp(other) == Ordering::Equal
     }
 }
-impl Eq for PlannedInput {}
-impl PartialOrd for PlannedInput {
+impl<T> Eq for PlannedItem<T> {}
+impl<T> PartialOrd for PlannedItem<T> {
     fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
         Some(self.cmp(other))
     }
 }
-impl Ord for PlannedInput {
+impl<T> Ord for PlannedItem<T> {
     /// Earliest first in a max-heap; ties in insertion order.
     fn cmp(&self, other: &Self) -> Ordering {
         other.at.cmp(&self.at).then(other.order.cmp(&self.order))
     }
 }
 
-impl Planned {
-    /// Plans `input` at `at`.
-    pub fn push(&mut self, at: Micros, input: BlockInput) {
+impl<T> Default for Planned<T> {
+    fn default() -> Self {
+        Self {
+            heap: BinaryHeap::new(),
+            order: 0,
+        }
+    }
+}
+
+impl<T> Planned<T> {
+    /// Plans `item` at `at`.
+    pub fn push(&mut self, at: Micros, item: T) {
         self.order += 1;
-        self.heap.push(PlannedInput {
+        self.heap.push(PlannedItem {
             at,
             order: self.order,
-            input,
+            item,
         });
     }
 
-    /// When the next input is due.
+    /// When the next item is due.
     pub fn next_at(&self) -> Option<Micros> {
         self.heap.peek().map(|p| p.at)
     }
 
-    /// The next input due at or before `at`.
-    pub fn pop_due(&mut self, at: Micros) -> Option<BlockInput> {
+    /// The next item due at or before `at`, with its time.
+    pub fn pop_due(&mut self, at: Micros) -> Option<(Micros, T)> {
         if self.heap.peek().is_some_and(|p| p.at <= at) {
-            self.heap.pop().map(|p| p.input)
+            self.heap.pop().map(|p| (p.at, p.item))
         } else {
             None
         }
@@ -284,7 +292,7 @@ impl Occupant for SimulatedOccupant {
     }
 
     fn pop_due(&mut self, at: Micros) -> Result<Option<BlockInput>, TrainingError> {
-        Ok(self.planned.pop_due(at))
+        Ok(self.planned.pop_due(at).map(|(_, input)| input))
     }
 }
 

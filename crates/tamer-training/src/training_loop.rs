@@ -460,11 +460,6 @@ impl TrainingLoop {
         seconds(self.active)
     }
 
-    /// The block's time budget.
-    pub fn budget(&self) -> Budget {
-        self.budget
-    }
-
     /// The earliest block time at which [`TrainingLoop::advance`] would do something by
     /// itself: the next step, the end of a key halt, or the end of the time budget. `None`
     /// while it waits for an input (speaking, paused by the experimenter) or has ended.
