@@ -13,8 +13,8 @@ use tamer_learner::Condition;
 use tamer_models::ModelsDir;
 use tamer_questionnaires::{Answers, Instrument, Item, Response, ResponseScale};
 use tamer_study::{
-    Block, ExperimenterCommand, FeedbackSource, Input, MicrophoneMode, Outcome, Protocol, Status,
-    log_path, participant_id, participant_number,
+    Block, ExperimenterCommand, FeedbackSource, Input, MicrophoneMode, NO_WORDS, Outcome, Protocol,
+    Status, log_path, participant_id, participant_number,
 };
 
 /// How long a feedback flash stays on screen, seconds of session clock.
@@ -874,7 +874,7 @@ fn hud(
         }
         None => {}
     }
-    if let Some(Heard::NoWords { .. }) = &last.heard
+    if let Some(NO_WORDS) = last.heard.as_ref().and_then(Heard::discarded)
         && condition.spoken()
     {
         ui.label("(the last sound had no words)");
@@ -969,18 +969,19 @@ fn heard_line(ui: &mut Ui, last: &Published) {
     if last.scoring > 0 {
         ui.label("Scoring...");
     }
-    match &last.heard {
-        Some(Heard::Scored(f)) => {
-            ui.label(format!("Heard: \"{}\"", f.transcript));
-            ui.label(format!(
-                "Score: {:+.2} ({:.2} s to score)",
-                f.score, f.latency
-            ));
-        }
-        Some(Heard::NoWords { .. }) => {
+    let Some(heard) = &last.heard else { return };
+    if let Some(f) = &heard.feedback {
+        ui.label(format!("Heard: \"{}\"", f.transcript));
+        ui.label(format!(
+            "Score: {:+.2} ({:.2} s to score)",
+            f.score, f.latency
+        ));
+    }
+    match heard.discarded() {
+        Some(NO_WORDS) => {
             ui.label("Heard a sound without words.");
         }
-        Some(Heard::Failed { reason, .. }) => {
+        Some(reason) => {
             ui.colored_label(Color32::RED, reason);
         }
         None => {}

@@ -22,7 +22,7 @@ use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, SpokenFeedback, TranscriberConfig};
 use tamer_study::{
     Clock, Event, Input, MicrophoneMode, Protocol, Record, Session, UtteranceEvent, VirtualClock,
-    step,
+    step, utterance_event,
 };
 
 /// The session clock, shared by the worker, the microphone and (in tests) the test itself.
@@ -130,27 +130,25 @@ pub enum SpeechState {
     Unavailable(String),
 }
 
-/// What was last heard and scored, on any screen (the start screen's say-something test).
+/// What was last heard, on any screen (the start screen's say-something test): what the
+/// session received, with the pipeline's feedback (transcript, score, latency) when it was
+/// scored.
 #[derive(Clone, Debug, PartialEq)]
-pub enum Heard {
-    /// A scored utterance.
-    Scored(SpokenFeedback),
-    /// An utterance without words (noise, a cough).
-    NoWords {
-        /// Speech onset.
-        onset: f64,
-        /// Speech end.
-        end: f64,
-    },
-    /// Transcription failed.
-    Failed {
-        /// Why.
-        reason: String,
-        /// Speech onset.
-        onset: f64,
-        /// Speech end.
-        end: f64,
-    },
+pub struct Heard {
+    /// The event the session received (also when no session runs).
+    pub event: UtteranceEvent,
+    /// The scored feedback, when there was one.
+    pub feedback: Option<SpokenFeedback>,
+}
+
+impl Heard {
+    /// Why the utterance gave no feedback, if it gave none.
+    pub fn discarded(&self) -> Option<&str> {
+        match &self.event {
+            UtteranceEvent::Discarded { reason, .. } => Some(reason),
+            _ => None,
+        }
+    }
 }
 
 /// Facts about the running session that do not change while it runs.
@@ -583,25 +581,7 @@ impl State {
             SpeechMsg::Heard(heard) => {
                 self.published.scoring = self.published.scoring.saturating_sub(1);
                 // A clip without a score still ends a speaking halt (the engine logs why).
-                let event = match &heard {
-                    Heard::Scored(f) => UtteranceEvent::Scored {
-                        transcript: f.transcript.clone(),
-                        score: f.score,
-                        onset: f.onset,
-                        end: f.end,
-                    },
-                    Heard::NoWords { onset, end } => UtteranceEvent::Discarded {
-                        onset: *onset,
-                        end: *end,
-                        reason: "no words".into(),
-                    },
-                    Heard::Failed { reason, onset, end } => UtteranceEvent::Discarded {
-                        onset: *onset,
-                        end: *end,
-                        reason: reason.clone(),
-                    },
-                };
-                self.input(Input::Utterance(event));
+                self.input(Input::Utterance(heard.event.clone()));
                 self.published.heard = Some(heard);
             }
         }
@@ -697,31 +677,36 @@ fn speech_thread(
             )));
             // Drain jobs so the worker's count of pending utterances stays right.
             for utterance in jobs {
-                let _ = results.send(SpeechMsg::Heard(Heard::Failed {
-                    reason: "the speech models are not installed".into(),
-                    onset: utterance.onset,
-                    end: utterance.end,
-                }));
+                let _ = results.send(SpeechMsg::Heard(heard(
+                    &utterance,
+                    Err("the speech models are not installed".into()),
+                )));
             }
             return;
         }
     };
     let _ = results.send(SpeechMsg::Ready);
     for utterance in jobs {
-        let heard = match pipeline.feedback(&utterance) {
-            Ok(Some(f)) => Heard::Scored(f),
-            Ok(None) => Heard::NoWords {
-                onset: utterance.onset,
-                end: utterance.end,
-            },
-            Err(e) => Heard::Failed {
-                reason: crate::error_text(&e),
-                onset: utterance.onset,
-                end: utterance.end,
-            },
-        };
-        if results.send(SpeechMsg::Heard(heard)).is_err() {
+        let result = pipeline
+            .feedback(&utterance)
+            .map_err(|e| crate::error_text(&e));
+        if results
+            .send(SpeechMsg::Heard(heard(&utterance, result)))
+            .is_err()
+        {
             return;
         }
+    }
+}
+
+/// What the session hears of an utterance, through the study's one mapping.
+fn heard(utterance: &Utterance, result: Result<Option<SpokenFeedback>, String>) -> Heard {
+    let scored = result
+        .as_ref()
+        .map(|f| f.as_ref().map(|f| (f.transcript.clone(), f.score)))
+        .map_err(Clone::clone);
+    Heard {
+        event: utterance_event(scored, utterance.onset, utterance.end),
+        feedback: result.ok().flatten(),
     }
 }

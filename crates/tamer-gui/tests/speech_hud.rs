@@ -9,7 +9,6 @@ mod common;
 
 use common::{click, harness, repo, shows, sync};
 use tamer_gui::Command;
-use tamer_gui::worker::Heard;
 use tamer_study::{Event, FeedbackSource, Status, read_log};
 
 #[test]
@@ -80,7 +79,7 @@ fn recorded_utterance_pauses_then_shows_transcript_and_score() {
         assert!(std::time::Instant::now() < deadline, "scored within 90 s");
         std::thread::sleep(std::time::Duration::from_millis(50));
     };
-    let Heard::Scored(feedback) = heard else {
+    let Some(feedback) = heard.feedback.clone() else {
         panic!("the clip was not scored: {heard:?}")
     };
     assert!(

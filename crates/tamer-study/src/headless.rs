@@ -759,7 +759,7 @@ struct Runner<'s, 'p> {
 
 impl Runner<'_, '_> {
     /// Transcribes and scores a detected utterance: what the session hears of it.
-    fn hear(&mut self, utterance: &Utterance) -> Result<UtteranceEvent, ScriptError> {
+    fn hear(&mut self, utterance: &Utterance) -> UtteranceEvent {
         let pipeline = self.speech.as_deref_mut().expect("checked at start");
         let key = samples_key(&utterance.samples);
         let result = match self
@@ -772,21 +772,22 @@ impl Runner<'_, '_> {
                 self.summary.transcribed += 1;
                 let result = pipeline
                     .feedback(utterance)
-                    .map(|f| f.map(|f| (f.transcript, f.score)));
+                    .map(|f| f.map(|f| (f.transcript, f.score)))
+                    .map_err(|e| crate::error_text(&e));
                 if let Ok(known) = &result {
                     self.heard.insert(key, known.clone());
                 }
                 result
             }
         };
-        let event = utterance_event(result, utterance.onset, utterance.end)?;
+        let event = utterance_event(result, utterance.onset, utterance.end);
         match &event {
             UtteranceEvent::Scored {
                 transcript, score, ..
             } => self.summary.utterances.push((transcript.clone(), *score)),
             _ => self.summary.discarded += 1,
         }
-        Ok(event)
+        event
     }
 
     /// A recording played from block time `start` (seconds): what the session receives,
@@ -1026,7 +1027,7 @@ impl Occupant for ScriptOccupant<'_, '_, '_> {
                     }
                 }
                 Due::Score(utterance) => {
-                    let heard = self.ctx.hear(&utterance)?;
+                    let heard = self.ctx.hear(&utterance);
                     let at = time + micros(self.ctx.script.scoring_seconds);
                     self.push(at, Due::Input(BlockInput::Utterance(heard)));
                 }

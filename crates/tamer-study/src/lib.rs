@@ -74,7 +74,7 @@ pub use protocol::{
 pub use record::{
     Durability, Event, FeedbackSource, LogContents, Record, SessionLog, log_path, read_log,
 };
-pub use recorded::{RecordedSpeech, utterance_event};
+pub use recorded::{NO_WORDS, RecordedSpeech, utterance_event};
 pub use session::{
     Block, ExperimenterCommand, Input, Outcome, Screen, Session, ShownStep, Stage, Status,
     UtteranceEvent, View, stages, step, superseded,

@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 use tamer_audio::{
     Audio16k, CaptureEvent, CapturePipeline, SAMPLE_RATE, SegmentMode, Utterance, VadEvent,
 };
-use tamer_speech::{SpeechError, SpeechPipeline};
+use tamer_speech::SpeechPipeline;
 use tamer_teacher::{PhraseBank, Utterance as Phrase};
 use tamer_training::{Micros, SpeechSeam, Spoken, micros};
 
@@ -63,31 +63,32 @@ pub(crate) fn samples_key(samples: &[f32]) -> u64 {
     h.finish()
 }
 
-/// What the session hears of an utterance the speech pipeline handled: scored, or
-/// discarded (no words; a runaway decode). Other failures are errors.
+/// Why an utterance that held no words gave no feedback (the reason logged for it).
+pub const NO_WORDS: &str = "no words";
+
+/// What the session hears of an utterance the speech pipeline handled: its transcript and
+/// score, or, when it held no words or the pipeline failed on it (`Err` carries the
+/// message), a discarded utterance whose logged reason says why. A failure on one
+/// utterance never ends a session: the participant goes on, and the log keeps the reason.
+/// The study window, headless scripts and recorded simulated speech all map results here.
 pub fn utterance_event(
-    result: Result<Option<(String, f64)>, SpeechError>,
+    result: Result<Option<(String, f64)>, String>,
     onset: f64,
     end: f64,
-) -> Result<UtteranceEvent, SpeechError> {
+) -> UtteranceEvent {
     match result {
-        Ok(Some((transcript, score))) => Ok(UtteranceEvent::Scored {
+        Ok(Some((transcript, score))) => UtteranceEvent::Scored {
             transcript,
             score,
             onset,
             end,
-        }),
-        Ok(None) => Ok(UtteranceEvent::Discarded {
+        },
+        Ok(None) => UtteranceEvent::Discarded {
             onset,
             end,
-            reason: "no words".into(),
-        }),
-        Err(e @ SpeechError::Runaway { .. }) => Ok(UtteranceEvent::Discarded {
-            onset,
-            end,
-            reason: e.to_string(),
-        }),
-        Err(e) => Err(e),
+            reason: NO_WORDS.into(),
+        },
+        Err(reason) => UtteranceEvent::Discarded { onset, end, reason },
     }
 }
 
@@ -142,7 +143,7 @@ impl RecordedSpeech {
     }
 
     /// Transcribes and scores a detected utterance, once per distinct utterance.
-    fn hear(&self, u: &Utterance) -> Result<UtteranceEvent, String> {
+    fn hear(&self, u: &Utterance) -> UtteranceEvent {
         let key = samples_key(&u.samples);
         let known = self.heard.lock().expect("not poisoned").get(&key).cloned();
         let result = match known {
@@ -153,7 +154,8 @@ impl RecordedSpeech {
                     .lock()
                     .expect("not poisoned")
                     .feedback(u)
-                    .map(|f| f.map(|f| (f.transcript, f.score)));
+                    .map(|f| f.map(|f| (f.transcript, f.score)))
+                    .map_err(|e| crate::error_text(&e));
                 if let Ok(known) = &result {
                     self.heard
                         .lock()
@@ -163,7 +165,7 @@ impl RecordedSpeech {
                 result
             }
         };
-        utterance_event(result, u.onset, u.end).map_err(|e| crate::error_text(&e))
+        utterance_event(result, u.onset, u.end)
     }
 }
 
@@ -181,7 +183,7 @@ impl SpeechSeam for RecordedSpeech {
                     inputs.push((micros(at), UtteranceEvent::SpeechStarted { onset }));
                 }
                 Heard::Closed(u) => {
-                    inputs.push((micros(at + self.scoring_seconds), self.hear(&u)?));
+                    inputs.push((micros(at + self.scoring_seconds), self.hear(&u)));
                 }
             }
         }
@@ -189,5 +191,42 @@ impl SpeechSeam for RecordedSpeech {
             end: micros(phrase.end),
             inputs,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_pipeline_result_becomes_one_event_and_failures_are_discarded_with_their_reason() {
+        let scored = utterance_event(Ok(Some(("good job".into(), 1.5))), 1.0, 2.0);
+        assert_eq!(
+            scored,
+            UtteranceEvent::Scored {
+                transcript: "good job".into(),
+                score: 1.5,
+                onset: 1.0,
+                end: 2.0
+            }
+        );
+        let silent = utterance_event(Ok(None), 3.0, 3.5);
+        assert_eq!(
+            silent,
+            UtteranceEvent::Discarded {
+                onset: 3.0,
+                end: 3.5,
+                reason: NO_WORDS.into()
+            }
+        );
+        let failed = utterance_event(Err("whisper.cpp failed".into()), 4.0, 5.0);
+        assert_eq!(
+            failed,
+            UtteranceEvent::Discarded {
+                onset: 4.0,
+                end: 5.0,
+                reason: "whisper.cpp failed".into()
+            }
+        );
     }
 }
