@@ -64,6 +64,10 @@ pub struct RunArgs {
     /// still written at once, so a killed process loses nothing); see tamer_study::Durability.
     #[arg(long)]
     fsync_every_event: bool,
+    /// `study resume` only: continue although the protocol file's text differs from the
+    /// one the session started on (the log records the change and the new text).
+    #[arg(long)]
+    accept_protocol_change: bool,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -152,8 +156,17 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
     };
     let mut clock = VirtualClock::default();
     let mut session = if resume {
-        Session::resume(protocol, &args.data, &args.participant, &clock)?
+        Session::resume(
+            protocol,
+            &args.data,
+            &args.participant,
+            &clock,
+            args.accept_protocol_change,
+        )?
     } else {
+        if args.accept_protocol_change {
+            anyhow::bail!("--accept-protocol-change applies to `study resume`, not `study run`");
+        }
         Session::start(protocol, &args.data, &args.participant, &clock)?
     };
     if !args.fsync_every_event {

@@ -521,7 +521,13 @@ impl State {
         };
         let clock = self.config.clock.clone();
         let result = if request.resume {
-            Session::resume(protocol, &request.data_dir, &request.participant, &*clock)
+            Session::resume(
+                protocol,
+                &request.data_dir,
+                &request.participant,
+                &*clock,
+                false,
+            )
         } else {
             Session::start(protocol, &request.data_dir, &request.participant, &*clock)
         };

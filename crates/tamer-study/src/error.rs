@@ -101,6 +101,24 @@ pub enum StudyError {
         /// The parser's message.
         message: String,
     },
+    /// The protocol file changed since the session started.
+    #[error(
+        "{}: the session started on a different version of {file} (SHA-256 {was}, now {now}); \
+         resuming would train and evaluate on other settings than the session began with. \
+         Restore the protocol file, or continue on the new one with `tamer-lab study resume \
+         --accept-protocol-change` (the change is logged)",
+        path.display()
+    )]
+    ProtocolChanged {
+        /// The log file.
+        path: PathBuf,
+        /// The protocol file.
+        file: String,
+        /// SHA-256 of the text in the log.
+        was: String,
+        /// SHA-256 of the file now.
+        now: String,
+    },
     /// The log belongs to another protocol or participant.
     #[error("{}: the log is for protocol '{found_protocol}', participant '{found_participant}', not '{protocol}', '{participant}'", path.display())]
     LogMismatch {

@@ -6,7 +6,7 @@
 //! | file | one row per | columns |
 //! |---|---|---|
 //! | `participants.csv` | participant | participant, protocol, domain, number, order, then each score and category of the forms filled in outside a condition (demographics, NARS with `nars_total` = S1 + S2 + S3, Mini-IPIP, teaching experience; an ordered choice such as education gives its rank under its name and the choice under `<name>_label`) |
-//! | `sessions.csv` | session log | participant, protocol, protocol_file, domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes, reaction_delay (seconds, fitted in practice; empty when not measured) |
+//! | `sessions.csv` | session log | participant, protocol, protocol_file, protocol_sha256 (of the text the session last ran on; empty in older logs), domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes, reaction_delay (seconds, fitted in practice; empty when not measured) |
 //! | `conditions.csv` | participant x condition trained | participant, domain, condition, condition_position (1-based), episodes, training_seconds, end_reason, feedback_events, key_feedback, speech_feedback, agent_score |
 //! | `episodes.csv` | training episode | participant, domain, condition, condition_position, episode, episode_return, steps, training_seconds |
 //! | `evaluations.csv` | greedy evaluation run | participant, domain, condition, condition_position, run, episode_return |
@@ -161,6 +161,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             "participant",
             "protocol",
             "protocol_file",
+            "protocol_sha256",
             "domain",
             "status",
             "resumes",
@@ -266,6 +267,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         let mut p = Participant::default();
         let (mut status, mut resumes, mut started) = ("incomplete", 0, 0.0);
         let mut file = String::new();
+        let mut sha = String::new();
         let mut reaction_delay = None;
         // Per condition: the steps shown (time, observation, action), for the oracle.
         let mut shown: BTreeMap<&str, Vec<ShownStep>> = BTreeMap::new();
@@ -284,13 +286,17 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     domain,
                     order,
                     protocol_file,
+                    protocol_sha256,
+                    ..
                 } => {
                     (p.id, p.protocol, p.domain) =
                         (participant.clone(), protocol.clone(), domain.clone());
                     (p.number, p.order) = (*number, order.clone());
                     started = r.wall;
                     file = protocol_file.clone();
+                    sha = protocol_sha256.clone().unwrap_or_default();
                 }
+                Event::ProtocolChangeAccepted { now, .. } => sha = now.clone(),
                 Event::SessionResumed { .. } => resumes += 1,
                 Event::ReactionDelayFitted { delay, .. } => reaction_delay = *delay,
                 Event::SessionFinished => status = "finished",
@@ -467,6 +473,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             p.id.clone(),
             p.protocol.clone(),
             file,
+            sha,
             p.domain.clone(),
             status.to_owned(),
             resumes.to_string(),
@@ -625,6 +632,8 @@ mod tests {
                 number: who[1..].parse().unwrap(),
                 domain: "mountain-car".into(),
                 order: vec![Condition::Nlp],
+                protocol_sha256: None,
+                protocol_text: None,
             };
             log.append(0.0, started).unwrap();
             log.append(1.0, Event::ConsentDeclined).unwrap();

@@ -54,6 +54,10 @@ pub struct Protocol {
     /// The file the protocol came from (set by the loader, not read from the file).
     #[serde(skip)]
     pub source: PathBuf,
+    /// The file's text as loaded: a session log keeps it, so that what ran can be known
+    /// after the file is edited (set by the loader).
+    #[serde(skip)]
+    pub text: String,
 }
 
 /// One condition and the learner it trains.
@@ -249,8 +253,19 @@ impl Protocol {
                 message: e.inner().to_string(),
             })?;
         protocol.source = source.to_owned();
+        protocol.text = text.to_owned();
         protocol.validate()?;
         Ok(protocol)
+    }
+
+    /// The SHA-256 of the protocol's text, in hex: what a session log records to notice a
+    /// protocol edited between a session's start and its resumption.
+    pub fn sha256(&self) -> String {
+        use sha2::{Digest, Sha256};
+        Sha256::digest(self.text.as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
     }
 
     /// The questionnaire folder, resolved against the protocol file's folder.

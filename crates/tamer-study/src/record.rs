@@ -56,6 +56,24 @@ pub enum Event {
         domain: String,
         /// The condition order.
         order: Vec<Condition>,
+        /// SHA-256 of the protocol file's text (absent in logs written before it was
+        /// recorded).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        protocol_sha256: Option<String>,
+        /// The protocol file's whole text, as it ran.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        protocol_text: Option<String>,
+    },
+    /// The experimenter resumed the session on a protocol whose text differs from the one
+    /// it started on (`study resume --accept-protocol-change`); what follows runs on the
+    /// new text, recorded here.
+    ProtocolChangeAccepted {
+        /// SHA-256 of the text the session started on (or last accepted).
+        was: String,
+        /// SHA-256 of the text it continues on.
+        now: String,
+        /// The new text.
+        text: String,
     },
     /// The session was resumed after an interruption.
     SessionResumed {

@@ -358,6 +358,8 @@ impl Session {
                 number,
                 domain: session.protocol.domain.kind().id().to_owned(),
                 order: session.order.clone(),
+                protocol_sha256: Some(session.protocol.sha256()),
+                protocol_text: Some(session.protocol.text.clone()),
             },
         )?;
         session.enter(0, clock.now())?;
@@ -368,11 +370,17 @@ impl Session {
     /// training block continues after its last completed episode with the learner restored
     /// from the log ([`Event::LearnerRestored`]); the session clock continues from the last
     /// logged time.
+    ///
+    /// The protocol's text must be the one the session started on (or last accepted):
+    /// an edited seed, budget or learner would silently train something else. With
+    /// `accept_protocol_change` the session continues on the new text, and the log
+    /// records the change ([`Event::ProtocolChangeAccepted`]).
     pub fn resume(
         protocol: Protocol,
         data_dir: &Path,
         participant: &str,
         clock: &dyn Clock,
+        accept_protocol_change: bool,
     ) -> Result<Self, StudyError> {
         let path = log_path(data_dir, &protocol.id, participant);
         let (log, records, torn_bytes) = SessionLog::resume(&path)?;
@@ -412,6 +420,28 @@ impl Session {
         if ended {
             return Err(StudyError::SessionEnded { path });
         }
+        let ran_on = records
+            .iter()
+            .filter_map(|r| match &r.event {
+                Event::SessionStarted {
+                    protocol_sha256, ..
+                } => protocol_sha256.clone(),
+                Event::ProtocolChangeAccepted { now, .. } => Some(now.clone()),
+                _ => None,
+            })
+            .next_back();
+        let now_sha = protocol.sha256();
+        let change = ran_on.filter(|was| was != &now_sha);
+        if let Some(was) = &change
+            && !accept_protocol_change
+        {
+            return Err(StudyError::ProtocolChanged {
+                path,
+                file: protocol.source.display().to_string(),
+                was: was.clone(),
+                now: now_sha,
+            });
+        }
         let next = records
             .iter()
             .filter_map(|r| match r.event {
@@ -433,6 +463,16 @@ impl Session {
             offset,
         );
         let now = session.time(clock);
+        if let Some(was) = change {
+            session.log(
+                now,
+                Event::ProtocolChangeAccepted {
+                    was,
+                    now: now_sha,
+                    text: session.protocol.text.clone(),
+                },
+            )?;
+        }
         session.log(
             now,
             Event::SessionResumed {

@@ -253,7 +253,7 @@ fn a_used_participant_id_is_refused_and_resume_continues() {
         Session::start(p.clone(), dir.path(), "P01", &clock),
         Err(tamer_study::StudyError::ParticipantExists { .. })
     ));
-    let s = Session::resume(p, dir.path(), "P01", &clock).unwrap();
+    let s = Session::resume(p, dir.path(), "P01", &clock, false).unwrap();
     assert!(matches!(
         s.view(&clock).screen,
         tamer_study::Screen::Questionnaire { .. }
@@ -261,6 +261,64 @@ fn a_used_participant_id_is_refused_and_resume_continues() {
     assert!(matches!(
         records(&s).last().unwrap().event,
         Event::StageStarted { stage: 1, .. }
+    ));
+}
+
+#[test]
+fn resume_refuses_an_edited_protocol_unless_the_change_is_accepted_and_logged() {
+    let p = protocol(&["deep-tamer"], "fixed", &["sus"], &[], 0.05);
+    // The same protocol with a longer budget: another text, another hash.
+    let edited = protocol(&["deep-tamer"], "fixed", &["sus"], &[], 0.5);
+    assert_ne!(p.sha256(), edited.sha256());
+    assert_eq!(p.sha256().len(), 64);
+    let dir = tempfile::tempdir().unwrap();
+    let clock = VirtualClock::default();
+    let mut s = Session::start(p.clone(), dir.path(), "P01", &clock).unwrap();
+    step(&mut s, Input::Consent(true), &clock).unwrap();
+    match &records(&s)[0].event {
+        Event::SessionStarted {
+            protocol_sha256,
+            protocol_text,
+            ..
+        } => {
+            assert_eq!(protocol_sha256.as_deref(), Some(p.sha256().as_str()));
+            assert_eq!(protocol_text.as_deref(), Some(p.text.as_str()));
+        }
+        other => panic!("the log starts with {other:?}"),
+    }
+    let log = s.log_path().to_owned();
+    drop(s);
+    let lines = std::fs::read_to_string(&log).unwrap().lines().count();
+    let refused = Session::resume(edited.clone(), dir.path(), "P01", &clock, false);
+    let Err(err) = refused else {
+        panic!("an edited protocol was resumed")
+    };
+    assert!(matches!(
+        err,
+        tamer_study::StudyError::ProtocolChanged { .. }
+    ));
+    let message = err.to_string();
+    assert!(message.contains("--accept-protocol-change"), "{message}");
+    assert!(message.contains(&p.sha256()), "{message}");
+    let after = std::fs::read_to_string(&log).unwrap().lines().count();
+    assert_eq!(after, lines, "a refused resume writes nothing");
+    // Accepted: the change and the new text are logged before the resumption.
+    let s = Session::resume(edited.clone(), dir.path(), "P01", &clock, true).unwrap();
+    let tail: Vec<Record> = records(&s).split_off(lines);
+    match &tail[0].event {
+        Event::ProtocolChangeAccepted { was, now, text } => {
+            assert_eq!((was, now), (&p.sha256(), &edited.sha256()));
+            assert_eq!(text, &edited.text);
+        }
+        other => panic!("expected the accepted change first, got {other:?}"),
+    }
+    assert!(matches!(tail[1].event, Event::SessionResumed { .. }));
+    drop(s);
+    // The accepted text is now the session's: it resumes without the flag, the old does not.
+    drop(Session::resume(edited, dir.path(), "P01", &clock, false).unwrap());
+    assert!(matches!(
+        Session::resume(p, dir.path(), "P01", &clock, false),
+        Err(tamer_study::StudyError::ProtocolChanged { .. })
     ));
 }
 
@@ -280,7 +338,7 @@ fn resume_in_training_restores_the_learner_after_the_last_episode() {
     let last_time = before.last().unwrap().time;
     drop(s);
     let mut later = VirtualClock::default(); // a new process: its clock starts at 0
-    let mut s = Session::resume(p, dir.path(), "P01", &later).unwrap();
+    let mut s = Session::resume(p, dir.path(), "P01", &later, false).unwrap();
     let after: Vec<Record> = records(&s).split_off(before.len());
     match &after[..] {
         [
