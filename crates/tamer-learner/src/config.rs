@@ -73,7 +73,9 @@ pub struct CreditConfig {
     pub steps: usize,
     /// Weight c_t of each pair in a `steps` window; `None` means uniform, `1 / steps`.
     pub step_weight: Option<f64>,
-    /// Start of the `time` window before the feedback, seconds (Deep TAMER: 0.2).
+    /// Start of the `time` window before the feedback, seconds (Deep TAMER: 0.2). It may
+    /// be negative: the window then reaches past the feedback's moment onto the step still
+    /// on screen then, which is what a teacher who reacts at once judged.
     pub min_delay: f64,
     /// End of the `time` window before the feedback, seconds (Deep TAMER: 4).
     pub max_delay: f64,
@@ -87,15 +89,17 @@ pub struct CreditConfig {
 }
 
 impl CreditConfig {
-    /// The `time` window of `fit_width` seconds centred on a measured reaction `delay`
-    /// (cut at 0): what a teacher's feedback at `t` most likely judged was on screen
-    /// around `t - delay`.
+    /// The `time` window of `fit_width` seconds centred on a measured reaction `delay`:
+    /// what a teacher's feedback at `t` most likely judged was on screen around
+    /// `t - delay`. It is not cut at the feedback's moment: for a teacher who reacts
+    /// within a step, the judged step is the one still on screen then (see
+    /// [`crate::equations::time_credit`]), and a cut window would credit only the steps
+    /// before it.
     pub fn fitted_to(&self, delay: f64) -> CreditConfig {
         let half = self.fit_width / 2.0;
-        let min_delay = (delay - half).max(0.0);
         CreditConfig {
             window: CreditWindow::Time,
-            min_delay,
+            min_delay: delay - half,
             max_delay: delay + half,
             fit_to_teacher: false,
             ..self.clone()
@@ -179,6 +183,19 @@ pub enum TargetLabelAt {
     ArtificialState,
 }
 
+/// What Eq. 2's N counts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DecayCounts {
+    /// The paper's: "the total number of training steps taken thus far". With an update
+    /// every environment step, epsilon decays with time, however few verdicts came.
+    TrainingSteps,
+    /// Feedback events received: epsilon decays as verdicts accumulate, so a sparse
+    /// teacher's artificial states keep their verdict's label for as many verdicts as a
+    /// dense one's.
+    FeedbackEvents,
+}
+
 /// The target network (paper Section III-c, Eq. 2-4).
 ///
 /// Once epsilon has decayed, each verdict's k artificial states are pulled towards the
@@ -200,8 +217,10 @@ pub struct TargetConfig {
     pub eps_start: f64,
     /// epsilon as N grows without bound (Eq. 2).
     pub eps_end: f64,
-    /// Training steps over which epsilon decays by a factor e (Eq. 2).
+    /// Steps of N over which epsilon decays by a factor e (Eq. 2).
     pub eps_decay: f64,
+    /// What N counts.
+    pub decay_counts: DecayCounts,
     /// Where H_phi is evaluated in the label.
     pub label_at: TargetLabelAt,
 }
@@ -263,6 +282,7 @@ impl Default for TargetConfig {
             eps_start: 0.9,
             eps_end: 0.05,
             eps_decay: 1000.0,
+            decay_counts: DecayCounts::TrainingSteps,
             label_at: TargetLabelAt::RealState,
         }
     }
@@ -375,8 +395,8 @@ impl LearnerConfig {
         if let Some(w) = c.step_weight {
             positive("credit.step_weight", w)?;
         }
-        non_negative("credit.min_delay", c.min_delay)?;
-        non_negative("credit.max_delay", c.max_delay)?;
+        finite("credit.min_delay", c.min_delay)?;
+        positive("credit.max_delay", c.max_delay)?;
         if c.max_delay <= c.min_delay {
             return Err(LearnerError::invalid(
                 "credit.max_delay",
@@ -464,6 +484,17 @@ fn non_negative(field: &str, value: f64) -> Result<(), LearnerError> {
         Err(LearnerError::invalid(
             field,
             format!("is {value}; it must be a number >= 0"),
+        ))
+    }
+}
+
+fn finite(field: &str, value: f64) -> Result<(), LearnerError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(LearnerError::invalid(
+            field,
+            format!("is {value}; it must be a number"),
         ))
     }
 }
@@ -592,15 +623,16 @@ mod tests {
     }
 
     #[test]
-    fn a_fitted_window_is_centred_on_the_delay_and_cut_at_zero() {
+    fn a_fitted_window_is_centred_on_the_delay_even_past_the_feedback() {
         let credit = CreditConfig::default();
         assert_eq!(credit.fit_width, 0.25);
         let fitted = credit.fitted_to(0.5);
         assert_eq!(fitted.window, CreditWindow::Time);
         assert_eq!((fitted.min_delay, fitted.max_delay), (0.375, 0.625));
         assert!(!fitted.fit_to_teacher, "a fitted window is final");
+        // A teacher reacting within 0.1 s: the window reaches 0.025 s past the feedback.
         let early = credit.fitted_to(0.1);
-        assert_eq!(early.min_delay, 0.0);
+        assert!((early.min_delay + 0.025).abs() < 1e-12);
         assert!((early.max_delay - 0.225).abs() < 1e-12);
         let mut config = LearnerConfig::nlp();
         config.credit = early;
@@ -647,6 +679,14 @@ mod tests {
             (|c| c.replay.batch_size = 0, "replay.batch_size"),
             (|c| c.replay.replay_every = 0, "replay.replay_every"),
             (|c| c.credit.max_delay = 0.1, "credit.max_delay"),
+            (|c| c.credit.min_delay = f64::NAN, "credit.min_delay"),
+            (
+                |c| {
+                    c.credit.min_delay = -0.5;
+                    c.credit.max_delay = 0.0
+                },
+                "credit.max_delay",
+            ),
             (|c| c.noise.min_std_fraction = 2.0, "noise.min_std_fraction"),
             (|c| c.exploration_epsilon = 1.5, "exploration_epsilon"),
             (|c| c.credit.fit_width = 0.0, "credit.fit_width"),

@@ -26,7 +26,9 @@ pub fn step_credit(
 
 /// Deep TAMER's credit window: the feedback at `t` refers, uniformly, to the moments in
 /// `[t - max_delay, t - min_delay]`; experience `i` was on screen from `times[i]` until
-/// `times[i + 1]` (the last one until `t`) and gets the fraction of the window it covers.
+/// `times[i + 1]` and gets the fraction of the window it covers. The last one recorded is
+/// still on screen, so it covers the window up to its end, which lies past `t` when
+/// `min_delay` is negative (a teacher judging the step they see as it appears).
 /// Experiences with no overlap are left out.
 pub fn time_credit(
     times: &[f64],
@@ -41,7 +43,7 @@ pub fn time_credit(
         let end = times
             .get(i + 1)
             .copied()
-            .unwrap_or(feedback_time)
+            .unwrap_or(feedback_time.max(hi))
             .max(start);
         let overlap = end.min(hi) - start.max(lo);
         if overlap > 0.0 {
@@ -85,9 +87,9 @@ pub fn sample_artificial_state<R: Rng + ?Sized>(
 }
 
 /// Eq. 2: epsilon = eps_end + (eps_start - eps_end) * exp(-N / eps_decay), where N is the
-/// number of training steps taken so far.
-pub fn epsilon(training_steps: u64, eps_start: f64, eps_end: f64, eps_decay: f64) -> f64 {
-    eps_end + (eps_start - eps_end) * (-(training_steps as f64) / eps_decay).exp()
+/// number of training steps taken so far (or of feedback events: `target.decay_counts`).
+pub fn epsilon(n: u64, eps_start: f64, eps_end: f64, eps_decay: f64) -> f64 {
+    eps_end + (eps_start - eps_end) * (-(n as f64) / eps_decay).exp()
 }
 
 /// Eq. 4's label of an artificial state: (1 - epsilon) * H_phi + epsilon * h_t.
@@ -144,6 +146,19 @@ mod tests {
         let late = time_credit(&[0.0, 1.0, 2.0, 3.0], 10.0, 0.2, 4.0);
         assert_eq!(late.len(), 1);
         assert!((late[0].1 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_window_reaching_past_the_feedback_credits_the_step_still_on_screen() {
+        // Steps shown at 0.0, 0.1, 0.2 s; a key pressed at 0.2 s, the moment the last
+        // appeared, with the window [0.2 - 0.125, 0.2 + 0.125]: the previous step covers
+        // [0.1, 0.2] (0.1 / 0.25) and the step on screen [0.2, 0.325] (0.125 / 0.25).
+        let credit = time_credit(&[0.0, 0.1, 0.2], 0.2, -0.125, 0.125);
+        let indices: Vec<usize> = credit.iter().map(|c| c.0).collect();
+        assert_eq!(indices, vec![0, 1, 2]);
+        assert!((credit[0].1 - 0.025 / 0.25).abs() < 1e-12);
+        assert!((credit[1].1 - 0.4).abs() < 1e-12);
+        assert!((credit[2].1 - 0.5).abs() < 1e-12);
     }
 
     #[test]

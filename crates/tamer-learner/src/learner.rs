@@ -11,7 +11,7 @@
 //! simulations and the wall clock drives it in a study.
 
 use crate::LearnerError;
-use crate::config::{CreditWindow, LearnerConfig, TargetLabelAt, TargetUpdate};
+use crate::config::{CreditWindow, DecayCounts, LearnerConfig, TargetLabelAt, TargetUpdate};
 use crate::equations::{
     artificial_label, epsilon, sample_artificial_state, step_credit, time_credit,
 };
@@ -184,7 +184,11 @@ impl Learner {
     /// Eq. 2's epsilon now.
     pub fn epsilon(&self) -> f64 {
         let t = &self.config.target;
-        epsilon(self.training_steps, t.eps_start, t.eps_end, t.eps_decay)
+        let n = match t.decay_counts {
+            DecayCounts::TrainingSteps => self.training_steps,
+            DecayCounts::FeedbackEvents => self.feedback_events,
+        };
+        epsilon(n, t.eps_start, t.eps_end, t.eps_decay)
     }
 
     fn check_observation(&self, obs: &[f64]) -> Result<(), LearnerError> {
@@ -666,6 +670,38 @@ mod tests {
         let mut learner = tiny(config);
         let loss = learner.loss(&[&w]).unwrap();
         assert!((loss - 12.0).abs() < 1e-5, "{loss}");
+    }
+
+    #[test]
+    fn epsilon_counts_training_steps_or_feedback_events_as_configured() {
+        let run = |counts: DecayCounts| {
+            let mut config = LearnerConfig::nlp();
+            config.target.decay_counts = counts;
+            let mut learner = tiny(config);
+            // Ten steps, each replayed, and two feedback events: 12 training steps.
+            for i in 0..10 {
+                learner.record_step(&[0.1], 0, i as f64 * 0.1).unwrap();
+                if i % 5 == 4 {
+                    learner
+                        .give_feedback(FeedbackEvent {
+                            value: 1.0,
+                            time: i as f64 * 0.1,
+                        })
+                        .unwrap();
+                }
+                learner.on_env_step().unwrap();
+            }
+            (learner.training_steps(), learner.epsilon())
+        };
+        let (steps, by_steps) = run(DecayCounts::TrainingSteps);
+        let (_, by_events) = run(DecayCounts::FeedbackEvents);
+        assert_eq!(
+            steps,
+            2 + 10 - 4,
+            "two updates on feedback, replay from the first on"
+        );
+        assert_eq!(by_steps, epsilon(steps, 0.9, 0.05, 1000.0));
+        assert_eq!(by_events, epsilon(2, 0.9, 0.05, 1000.0));
     }
 
     #[test]
