@@ -50,6 +50,61 @@ fn an_expert_taught_learner_beats_the_untrained_one_on_mountain_car() {
 }
 
 #[test]
+fn verdicts_to_the_first_solve_are_read_off_the_learning_curve() {
+    let out = std::env::temp_dir().join(format!("tamer-verdicts-{}", std::process::id()));
+    let report = simulate(&[
+        "--condition",
+        "deep-tamer",
+        "--modality",
+        "keys",
+        "--seeds",
+        "2",
+        "--train-episodes",
+        "15",
+        "--eval-episodes",
+        "5",
+        "--curve-episodes",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    // learning_curve.csv: variant,teacher,seed,episode,feedback_events,train_return,eval_mean_return
+    let csv = std::fs::read_to_string(out.join("learning_curve.csv")).unwrap();
+    let first_solve = |seed: u64| {
+        csv.lines().skip(1).find_map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let solved = f[6].parse::<f64>().unwrap() >= -110.0;
+            (f[2].parse::<u64>().unwrap() == seed && solved).then(|| f[4].parse::<u64>().unwrap())
+        })
+    };
+    let mut expected = Vec::new();
+    for s in report["per_seed"].as_array().unwrap() {
+        let seed = s["seed"].as_u64().unwrap();
+        assert_eq!(
+            s["events_to_first_solve"].as_u64(),
+            first_solve(seed),
+            "seed {seed}"
+        );
+        expected.extend(first_solve(seed));
+    }
+    // Fifteen episodes of the expert's keys bring both seeds' five-episode curves over the
+    // line (after 403 and 554 verdicts in the release build's run).
+    assert!(!expected.is_empty(), "no seed's curve met the solved line");
+    expected.sort_unstable();
+    assert_eq!(
+        report["solved_on_curve"].as_u64(),
+        Some(expected.len() as u64)
+    );
+    let median = match expected.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(expected[n / 2] as f64),
+        n => Some((expected[n / 2 - 1] + expected[n / 2]) as f64 / 2.0),
+    };
+    assert_eq!(report["median_events_to_first_solve"].as_f64(), median);
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
 fn a_pause_condition_halts_the_agent_after_each_key_press() {
     let run = |condition: &str| {
         let out = simulate(&[

@@ -14,6 +14,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use tamer_env::{Domain, EnvKind};
+use tamer_learner::config::DecayCounts;
 use tamer_learner::{Condition, LearnerConfig};
 use tamer_teacher::{BankRatingScorer, Oracle, PersonModel, PhraseBank, SentimentScorer};
 use tamer_training::simulation::{
@@ -166,6 +167,12 @@ struct GroupResult {
     feedback_events: f64,
     /// Mean success rate (the arm only).
     success_rate: Option<f64>,
+    /// Verdicts needed for the first solve: the median over the seeds whose learning curve
+    /// met the solved line, of the feedback events received by then (None without a
+    /// curve, or when no seed's curve met it).
+    median_events_to_first_solve: Option<f64>,
+    /// Seeds whose learning curve met the solved line.
+    solved_on_curve: usize,
     per_seed: Vec<SeedSummary>,
     #[serde(skip)]
     curves: Vec<SeedResult>,
@@ -187,9 +194,12 @@ struct SeedSummary {
     eval_std_return: f64,
     agent_score: f64,
     success_rate: Option<f64>,
+    /// Feedback events received when the learning curve first met the solved line.
+    events_to_first_solve: Option<u64>,
 }
 
-/// The ablation's learner variants: the paper's two additions, alone and together.
+/// The ablation's learner variants: the paper's two additions, alone and together, and
+/// the mechanisms added since, each one change from a row above it.
 /// In Eq. 3-4 the target network acts only through the labels of artificial states, so
 /// "+target network" without them trains exactly as the baseline (same seeds, same
 /// numbers); the row is kept to show that.
@@ -201,11 +211,17 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
     artificial.noise = nlp.noise.clone();
     let mut target = base.clone();
     target.target = nlp.target.clone();
+    let mut floored = artificial.clone();
+    floored.noise.min_std_fraction = 0.05;
+    let mut by_events = nlp.clone();
+    by_events.target.decay_counts = DecayCounts::FeedbackEvents;
     vec![
         ("baseline", base),
         ("+artificial states", artificial),
         ("+target network", target),
         ("both", nlp),
+        ("+artificial states, 5% floor", floored),
+        ("both, epsilon by verdicts", by_events),
     ]
 }
 
@@ -766,6 +782,11 @@ fn summarise(variant: String, teacher: String, seeds: Vec<SeedResult>) -> GroupR
     let mean = means.iter().sum::<f64>() / n;
     let std = (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / n).sqrt();
     let success: Vec<f64> = seeds.iter().filter_map(|s| s.eval.success_rate).collect();
+    let mut to_solve: Vec<u64> = seeds
+        .iter()
+        .filter_map(SeedResult::events_to_first_solve)
+        .collect();
+    to_solve.sort_unstable();
     GroupResult {
         variant,
         teacher,
@@ -776,6 +797,8 @@ fn summarise(variant: String, teacher: String, seeds: Vec<SeedResult>) -> GroupR
         feedback_events: seeds.iter().map(|s| s.feedback_events as f64).sum::<f64>() / n,
         success_rate: (!success.is_empty())
             .then(|| success.iter().sum::<f64>() / success.len() as f64),
+        median_events_to_first_solve: median(&to_solve),
+        solved_on_curve: to_solve.len(),
         per_seed: seeds
             .iter()
             .map(|s| SeedSummary {
@@ -790,9 +813,20 @@ fn summarise(variant: String, teacher: String, seeds: Vec<SeedResult>) -> GroupR
                 eval_std_return: s.eval.std_return,
                 agent_score: s.eval.agent_score,
                 success_rate: s.eval.success_rate,
+                events_to_first_solve: s.events_to_first_solve(),
             })
             .collect(),
         curves: seeds,
+    }
+}
+
+/// The median of sorted counts (the mean of the middle two for an even number).
+fn median(sorted: &[u64]) -> Option<f64> {
+    let n = sorted.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(sorted[n / 2] as f64),
+        _ => Some((sorted[n / 2 - 1] + sorted[n / 2]) as f64 / 2.0),
     }
 }
 
@@ -862,11 +896,11 @@ fn print_text(header: &RunHeader, results: &[GroupResult]) {
     }
     println!();
     println!(
-        "variant               teacher  solved  eval mean (sd over seeds)  feedback events  success"
+        "variant               teacher  solved  eval mean (sd over seeds)  feedback events  success  verdicts to first solve"
     );
     for g in results {
         println!(
-            "{:<20}  {:<7}  {:>3}/{:<2}  {:>9.1} ({:>5.1})            {:>15.0}  {:>7}",
+            "{:<20}  {:<7}  {:>3}/{:<2}  {:>9.1} ({:>5.1})            {:>15.0}  {:>7}  {}",
             g.variant,
             g.teacher,
             g.solved,
@@ -876,6 +910,11 @@ fn print_text(header: &RunHeader, results: &[GroupResult]) {
             g.feedback_events,
             g.success_rate
                 .map_or("-".into(), |r| format!("{:.0}%", r * 100.0)),
+            g.median_events_to_first_solve
+                .map_or("-".into(), |m| format!(
+                    "{m:.0} (median of {} seeds)",
+                    g.solved_on_curve
+                )),
         );
     }
 }

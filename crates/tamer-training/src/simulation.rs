@@ -124,6 +124,21 @@ pub struct CurvePoint {
     pub train_return: f64,
     /// Mean greedy return over `curve_episodes` fixed starts (None if 0).
     pub eval_mean_return: Option<f64>,
+    /// Whether those episodes meet the task's solved line (None if `curve_episodes` is 0).
+    #[serde(default)]
+    pub solved: Option<bool>,
+}
+
+impl SeedResult {
+    /// Feedback events the learner had received when the learning curve first met the
+    /// solved line: how many verdicts teaching took (None: never on the curve, or no
+    /// curve).
+    pub fn events_to_first_solve(&self) -> Option<u64> {
+        self.curve
+            .iter()
+            .find(|p| p.solved == Some(true))
+            .map(|p| p.feedback_events)
+    }
 }
 
 /// The result of one seed.
@@ -291,6 +306,9 @@ fn occupant(
 /// A block that also evaluates after each training episode and keeps the trace.
 struct SimulatedBlock<'a> {
     training: TrainingLoop,
+    env: EnvKind,
+    /// The task's solved line (MountainCar's mean return).
+    solved_line: Option<f64>,
     curve_episodes: u32,
     curve: Vec<CurvePoint>,
     trace: Vec<TraceEvent>,
@@ -306,8 +324,8 @@ impl SimulatedBlock<'_> {
             }
         }
         while self.curve.len() < self.training.episode() as usize {
-            let eval_mean_return = if self.curve_episodes > 0 {
-                Some(self.training.evaluate(self.curve_episodes)?.mean_return)
+            let eval = if self.curve_episodes > 0 {
+                Some(self.training.evaluate(self.curve_episodes)?)
             } else {
                 None
             };
@@ -315,7 +333,8 @@ impl SimulatedBlock<'_> {
                 episode: self.curve.len() as u32 + 1,
                 feedback_events: self.training.learner().feedback_events(),
                 train_return: self.training.last_return().unwrap_or(0.0),
-                eval_mean_return,
+                eval_mean_return: eval.as_ref().map(|e| e.mean_return),
+                solved: eval.map(|e| e.solved(self.env, self.solved_line)),
             });
             (self.on_episode)();
         }
@@ -386,8 +405,11 @@ pub fn run_seed(
         (credit.window == CreditWindow::Time).then_some([credit.min_delay, credit.max_delay]);
     let block = Block::Condition(config.condition);
     let training = block_loop(config, run, block, learner, config.train)?;
+    let line = config.domain.make()?.spec().solved_mean_return;
     let mut chair = SimulatedBlock {
         training,
+        env: config.domain.kind(),
+        solved_line: line,
         curve_episodes: config.curve_episodes,
         curve: Vec::new(),
         trace: Vec::new(),
@@ -403,7 +425,6 @@ pub fn run_seed(
     } = chair;
     let training_seconds = training.counted_seconds();
     let eval = training.evaluate(config.eval_episodes)?;
-    let line = config.domain.make()?.spec().solved_mean_return;
     let solved = eval.solved(config.domain.kind(), line);
     Ok(SeedResult {
         seed,
