@@ -171,8 +171,8 @@ impl HNetwork {
     /// more element-wise passes, which together took most of an update's time.
     ///
     /// A batch of at least [`SPLIT_ROWS`] rows is cut in two halves, the second on a thread
-    /// of its own, and their gradients summed: 2.25 -> 1.66 ms for a full minibatch on two
-    /// cores. One split per pass costs two thread starts; letting the matrix library split
+    /// of its own, and their gradients summed (RESULTS.md has the gain on two cores).
+    /// One split per pass costs two thread starts; letting the matrix library split
     /// each product instead cost more in waits than it saved. The split does not depend on
     /// the machine's cores, so the sums, and the training, come out the same everywhere.
     pub fn forward_backward(

@@ -3,19 +3,18 @@
 //! Three costs dwarfed the arithmetic of the learner's updates (measured with `perf` on the
 //! learner bench):
 //! - candle asks for its thread count on every matrix product, and without
-//!   `RAYON_NUM_THREADS` in the environment that means parsing `/proc/cpuinfo` each time:
-//!   a greedy action took 108 us, of which about 100 us was that parse (10 us with it set).
+//!   `RAYON_NUM_THREADS` in the environment that means parsing `/proc/cpuinfo` each time,
+//!   which cost most of a greedy action.
 //! - Split over two threads, a product of the update's size (3,520 x 64 by 64 x 64) spends
 //!   more in waking and waiting for the other thread than it saves: a quarter of the
-//!   update's profile was futex waits and wake-ups. One thread took the update from 3.5 to
-//!   2.3 ms on a 2-core Xeon, and scoring a sentence with the sentiment encoder from 9.6 to
-//!   7.6-9.6 ms (`cargo bench -p tamer-learner`, `-p tamer-sentiment`). The update now
-//!   splits a large batch itself, once per pass, into two halves on two threads (1.7 ms;
-//!   `HNetwork::forward_backward`).
+//!   update's profile was futex waits and wake-ups. The update instead splits a large batch
+//!   itself, once per pass, into two halves on two threads (`HNetwork::forward_backward`).
 //! - glibc's malloc gives blocks above 128 KiB their own `mmap` and returns them on free, so
 //!   every activation of a 3,520-row minibatch (900 KB) was page-faulted in afresh and its
 //!   unmapping interrupted the other core: raising the thresholds keeps that memory in the
-//!   heap (an update 11.8 -> 8.4 ms on a 2-core EPYC).
+//!   heap.
+//!
+//! RESULTS.md has what each setting saved (`cargo bench -p tamer-learner`).
 
 /// Applies those settings: `RAYON_NUM_THREADS` = `matmul_threads` unless the user set it
 /// (candle reads it for every matrix product; 1 suits the learner and the scorer, and

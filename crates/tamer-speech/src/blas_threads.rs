@@ -2,9 +2,8 @@
 //!
 //! whisper.cpp hands its large encoder products to OpenBLAS. After each product OpenBLAS's
 //! workers spin for about 2^28 cycles (0.1 s) waiting for the next one, on the cores that
-//! whisper.cpp's own threads need for the operations in between. At two threads on this
-//! 2-core machine a 1-3 s utterance took p50 743-797 ms instead of 304-314 ms
-//! (`tamer-lab speech bench --threads 2`, without and with the setting below).
+//! whisper.cpp's own threads need for the operations in between, which more than doubles
+//! an utterance's transcription at two threads on two cores (RESULTS.md).
 //!
 //! OpenBLAS reads `OPENBLAS_THREAD_TIMEOUT` (the spin as a power of two of cycles, 4 to 30)
 //! once, in its library constructor, before `main` runs; glibc's own initialiser resets the

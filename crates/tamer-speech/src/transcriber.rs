@@ -74,15 +74,13 @@ impl AudioContext {
 /// Transcriber settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TranscriberConfig {
-    /// Threads for whisper.cpp (and the OpenBLAS products it calls). For 1-3 s utterances
-    /// on this 2-core machine (`tamer-lab speech bench --threads N`): one thread p50 498 ms,
-    /// and about the same with the other core kept busy; two threads p50 306 ms on an idle
-    /// machine, 957 ms with a core busy, and decodes stopped as runaways after 60 s in the
-    /// parallel test suite: ggml's workers wait for each other in a pure spin, which
-    /// stalls when they outnumber the free cores. (ggml built with OpenMP waits politely
-    /// but took 472 ms idle.) So the default is one; [`TranscriberConfig::for_spare_cores`]
-    /// gives two where the machine has cores to spare. Two threads also need OpenBLAS's
-    /// workers to sleep between products ([`crate::blas_threads`]): without that, 743 ms.
+    /// Threads for whisper.cpp (and the OpenBLAS products it calls). Two threads are
+    /// faster on an idle machine but far slower when a core is busy, up to decodes stopped
+    /// as runaways in a parallel test suite: ggml's workers wait for each other in a pure
+    /// spin, which stalls when they outnumber the free cores. So the default is one;
+    /// [`TranscriberConfig::for_spare_cores`] gives two where the machine has cores to
+    /// spare. Two threads also need OpenBLAS's workers to sleep between products
+    /// ([`crate::blas_threads`]). RESULTS.md has the timings.
     pub threads: usize,
     /// Encoder context policy.
     pub audio_ctx: AudioContext,

@@ -163,9 +163,8 @@ fn interpolate(values: &[f64], nv: usize, landing: Landing) -> f64 {
 /// the goal is far is -2, and at the goal holding is +2 while overshooting is not.
 ///
 /// Grading by 2 cos(angle to the goal) alone never says that holding at the goal is right,
-/// only that moves are less wrong: a teacher that judged every step at once that way
-/// trained the arm to 38% success, this way to 88% (40 episodes, 4 seeds, 30% random
-/// moves, credit to the judged move only).
+/// only that moves are less wrong, and a teacher grading that way trained the arm far
+/// less well (RESULTS.md).
 pub struct ReachOracle {
     /// Unit direction of each action ([0, 0, 0] for hold), from the environment.
     pub directions: Vec<[f64; 3]>,

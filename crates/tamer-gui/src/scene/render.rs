@@ -27,8 +27,8 @@ pub struct SceneTarget {
     /// Samples of the offscreen scene (1 or 4).
     pub scene_samples: u32,
     /// Window pixels per scene pixel along each axis (1: full resolution). A software
-    /// rasteriser draws the scene at half resolution (2) and the blit scales it up: that
-    /// took the arm's frame at 1280x720 under lavapipe from 18.8 to 15.6 ms.
+    /// rasteriser draws the scene at half resolution (2) and the blit scales it up, which
+    /// shortens its frames (RESULTS.md).
     pub scene_divisor: u32,
 }
 
