@@ -26,6 +26,9 @@ impl SentimentScorer for Model {
 }
 
 fn bench(c: &mut Criterion) {
+    // What `tamer-lab` does first thing in `main`, before any other thread starts.
+    // SAFETY: criterion has started no thread yet.
+    unsafe { tamer_learner::prepare_process_for_small_networks(1) };
     let oracle = oracle_for(EnvKind::MountainCar);
     let config =
         SimulationConfig::preset(EnvKind::MountainCar, Condition::Nlp, PersonModel::expert());
