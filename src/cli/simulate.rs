@@ -896,11 +896,11 @@ fn print_text(header: &RunHeader, results: &[GroupResult]) {
     }
     println!();
     println!(
-        "variant               teacher  solved  eval mean (sd over seeds)  feedback events  success  verdicts to first solve"
+        "variant                       teacher  solved  eval mean (sd over seeds)  feedback events  success  verdicts to first solve"
     );
     for g in results {
         println!(
-            "{:<20}  {:<7}  {:>3}/{:<2}  {:>9.1} ({:>5.1})            {:>15.0}  {:>7}  {}",
+            "{:<28}  {:<7}  {:>3}/{:<2}  {:>9.1} ({:>5.1})            {:>15.0}  {:>7}  {}",
             g.variant,
             g.teacher,
             g.solved,

@@ -262,10 +262,7 @@ impl Protocol {
     /// protocol edited between a session's start and its resumption.
     pub fn sha256(&self) -> String {
         use sha2::{Digest, Sha256};
-        Sha256::digest(self.text.as_bytes())
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect()
+        format!("{:x}", Sha256::digest(self.text.as_bytes()))
     }
 
     /// The questionnaire folder, resolved against the protocol file's folder.
