@@ -1,7 +1,10 @@
 //! From a tidy table and a model formula to the fixed-effects design matrix `X`, the
 //! response `y` and the grouping of rows, in R's conventions: treatment coding
 //! (`contr.treatment`) with the first level (or a chosen one) as reference, an
-//! intercept, main effects only, and rows with a missing value dropped.
+//! intercept, main effects and interactions of them (`a:b`, the columns' products, as
+//! `model.matrix` builds them when both main effects are in the model), terms ordered as
+//! R orders them (main effects first, then interactions), and rows with a missing value
+//! dropped.
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{AnalysisError, Result};
@@ -12,7 +15,11 @@ use crate::table::{Table, is_missing};
 pub struct ModelSpec {
     /// The response column (numeric).
     pub response: String,
-    /// Fixed-effect columns, each a main effect, in formula order.
+    /// Fixed effects in formula order: a column name is a main effect; `a:b` (or
+    /// `a:b:c`) is the interaction of main effects that must also be listed, so R's
+    /// `domain * condition` is `domain`, `condition`, `domain:condition`. As in R, the
+    /// interactions come after the main effects in the design, whatever their place here,
+    /// and an interaction's variables are in the order of their main effects.
     pub fixed: Vec<String>,
     /// The grouping column that gets a random intercept (e.g. `participant`).
     pub group: String,
@@ -34,6 +41,14 @@ pub enum TermKind {
     Factor {
         /// All levels, reference first, then the others in sorted order.
         levels: Vec<String>,
+    },
+    /// The interaction of main effects: one column per combination of their columns,
+    /// the product of those columns (R's `a:b` beside `a` and `b`; the first variable's
+    /// columns vary fastest, as in `model.matrix`).
+    Interaction {
+        /// Indices into [`Design::terms`] of the main effects it multiplies, in formula
+        /// order.
+        of: Vec<usize>,
     },
 }
 
@@ -91,11 +106,13 @@ impl Design {
         let hint = "check the spelling, or the --response/--fixed/--random arguments";
         let response = table.column_index(&spec.response, hint)?;
         let group = table.column_index(&spec.group, hint)?;
-        let fixed: Vec<usize> = spec
-            .fixed
+        let (mains, interactions): (Vec<&String>, Vec<&String>) =
+            spec.fixed.iter().partition(|name| !name.contains(':'));
+        let fixed: Vec<usize> = mains
             .iter()
             .map(|name| table.column_index(name, hint))
             .collect::<Result<_>>()?;
+        let interactions = interaction_components(&mains, &interactions)?;
 
         let used: Vec<usize> = std::iter::once(response)
             .chain(fixed.iter().copied())
@@ -138,7 +155,7 @@ impl Design {
         // Column layout first, then fill.
         let mut terms = Vec::new();
         let mut coef_names = vec!["(Intercept)".to_owned()];
-        for (name, &index) in spec.fixed.iter().zip(&fixed) {
+        for (&name, &index) in mains.iter().zip(&fixed) {
             let start = coef_names.len();
             let forced = spec.factors.contains(name);
             let numeric = !forced && used_rows_numeric(table, &rows_used, index);
@@ -190,8 +207,26 @@ impl Design {
                 columns: start..coef_names.len(),
             });
         }
+        for (name, of) in &interactions {
+            let start = coef_names.len();
+            let mut names = vec![String::new()];
+            for &t in of {
+                let own = &coef_names[terms[t].columns.clone()];
+                // The earlier variables' columns vary fastest.
+                names = own
+                    .iter()
+                    .flat_map(|c| names.iter().map(move |n| join_colon(n, c)))
+                    .collect();
+            }
+            coef_names.extend(names);
+            terms.push(Term {
+                name: name.clone(),
+                kind: TermKind::Interaction { of: of.clone() },
+                columns: start..coef_names.len(),
+            });
+        }
         for (name, _) in &spec.references {
-            if !spec.fixed.contains(name) {
+            if !mains.contains(&name) {
                 return Err(AnalysisError::InvalidModel(format!(
                     "a reference level is given for `{name}`, which is not a fixed effect"
                 )));
@@ -211,6 +246,23 @@ impl Design {
                             x[(i, term.columns.start + k)] = 1.0;
                         }
                     }
+                    TermKind::Interaction { .. } => unreachable!("main effects come first"),
+                }
+            }
+            for term in &terms[fixed.len()..] {
+                let TermKind::Interaction { of } = &term.kind else {
+                    unreachable!("interactions come last")
+                };
+                let mut values = vec![1.0];
+                for &t in of {
+                    let own: Vec<f64> = terms[t].columns.clone().map(|c| x[(i, c)]).collect();
+                    values = own
+                        .iter()
+                        .flat_map(|v| values.iter().map(move |w| w * v))
+                        .collect();
+                }
+                for (k, v) in values.into_iter().enumerate() {
+                    x[(i, term.columns.start + k)] = v;
                 }
             }
         }
@@ -298,6 +350,12 @@ impl Design {
                         want - got,
                         term.columns.len()
                     ),
+                    TermKind::Interaction { .. } => format!(
+                        "confounded with earlier terms ({} of its {} columns are redundant; a \
+                         combination of levels that no row has does this)",
+                        want - got,
+                        term.columns.len()
+                    ),
                 };
                 return Err(AnalysisError::SingularDesign {
                     term: term.name.clone(),
@@ -309,6 +367,62 @@ impl Design {
     }
 }
 
+/// `a:b` joined as R names interaction columns.
+fn join_colon(a: &str, b: &str) -> String {
+    if a.is_empty() {
+        b.to_owned()
+    } else {
+        format!("{a}:{b}")
+    }
+}
+
+/// Each interaction as its name (variables in main-effect order, joined by `:`) and the
+/// indices of its main effects among `mains`; an interaction of a variable that is not a
+/// main effect, of one variable, or given twice is an error.
+fn interaction_components(
+    mains: &[&String],
+    interactions: &[&String],
+) -> Result<Vec<(String, Vec<usize>)>> {
+    let mut out: Vec<(String, Vec<usize>)> = Vec::new();
+    for spec in interactions {
+        let mut of = Vec::new();
+        for part in spec.split(':') {
+            let at = mains.iter().position(|m| *m == part).ok_or_else(|| {
+                AnalysisError::InvalidModel(format!(
+                    "the interaction `{spec}` needs `{part}` as a main effect too (R's \
+                     `a * b` is `a`, `b` and `a:b`); add it to the fixed effects"
+                ))
+            })?;
+            if of.contains(&at) {
+                return Err(AnalysisError::InvalidModel(format!(
+                    "the interaction `{spec}` names `{part}` twice"
+                )));
+            }
+            of.push(at);
+        }
+        if of.len() < 2 {
+            return Err(AnalysisError::InvalidModel(format!(
+                "`{spec}` is not an interaction of two or more main effects"
+            )));
+        }
+        of.sort_unstable();
+        let name = of
+            .iter()
+            .map(|&t| mains[t].as_str())
+            .collect::<Vec<_>>()
+            .join(":");
+        if out.iter().any(|(n, _)| *n == name) {
+            return Err(AnalysisError::InvalidModel(format!(
+                "the interaction `{name}` is given twice"
+            )));
+        }
+        out.push((name, of));
+    }
+    // R orders the terms by degree, keeping formula order within a degree.
+    out.sort_by_key(|(_, of)| of.len());
+    Ok(out)
+}
+
 fn used_rows_numeric(table: &Table, rows: &[usize], index: usize) -> bool {
     rows.iter()
         .all(|&r| table.rows[r][index].parse::<f64>().is_ok())
@@ -317,4 +431,78 @@ fn used_rows_numeric(table: &Table, rows: &[usize], index: usize) -> bool {
 fn any_used_numeric(table: &Table, rows: &[usize], index: usize) -> bool {
     rows.iter()
         .any(|&r| table.rows[r][index].parse::<f64>().is_ok())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table() -> Table {
+        let rows = [
+            ("P1", "a", "x", "1", "10"),
+            ("P1", "b", "x", "2", "12"),
+            ("P2", "a", "y", "3", "9"),
+            ("P2", "b", "y", "5", "15"),
+            ("P3", "a", "x", "4", "11"),
+            ("P3", "b", "y", "6", "14"),
+        ];
+        Table {
+            source_name: "t.csv".into(),
+            columns: ["participant", "condition", "domain", "age", "y"]
+                .map(str::to_owned)
+                .to_vec(),
+            rows: rows
+                .iter()
+                .map(|r| [r.0, r.1, r.2, r.3, r.4].map(str::to_owned).to_vec())
+                .collect(),
+        }
+    }
+
+    fn spec(fixed: &[&str]) -> ModelSpec {
+        ModelSpec {
+            response: "y".into(),
+            fixed: fixed.iter().map(|f| (*f).to_owned()).collect(),
+            group: "participant".into(),
+            factors: vec![],
+            references: vec![],
+        }
+    }
+
+    #[test]
+    fn an_interaction_is_the_product_of_its_main_effects_after_them() {
+        let design =
+            Design::build(&table(), &spec(&["age:condition", "condition", "age"])).unwrap();
+        assert_eq!(
+            design.coef_names,
+            ["(Intercept)", "conditionb", "age", "conditionb:age"]
+        );
+        let names: Vec<&str> = design.terms.iter().map(|t| t.name.as_str()).collect();
+        assert_eq!(names, ["condition", "age", "condition:age"]);
+        for i in 0..design.n() {
+            assert_eq!(design.x[(i, 3)], design.x[(i, 1)] * design.x[(i, 2)]);
+        }
+    }
+
+    #[test]
+    fn bad_interactions_are_named() {
+        for (fixed, want) in [
+            (
+                &["condition", "condition:domain"][..],
+                "needs `domain` as a main effect",
+            ),
+            (
+                &["condition", "condition:condition"][..],
+                "names `condition` twice",
+            ),
+            (
+                &["condition", "age", "age:condition", "condition:age"][..],
+                "given twice",
+            ),
+        ] {
+            let error = Design::build(&table(), &spec(fixed))
+                .unwrap_err()
+                .to_string();
+            assert!(error.contains(want), "{fixed:?}: {error}");
+        }
+    }
 }

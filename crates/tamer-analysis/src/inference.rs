@@ -15,6 +15,7 @@ use statrs::distribution::{ContinuousCDF, FisherSnedecor, StudentsT};
 use crate::design::TermKind;
 use crate::lmm::LmmFit;
 use crate::ptukey::ptukey_upper;
+use crate::type3::type3_hypotheses;
 
 /// A t test of one linear combination `l' beta`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -44,7 +45,8 @@ pub struct FTest {
     pub p: f64,
 }
 
-/// One row of the Type III ANOVA table.
+/// One row of the Type III ANOVA table, with lmerTest's sums of squares and the partial
+/// eta squared of the term.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct AnovaRow {
     /// The fixed term tested.
@@ -52,6 +54,23 @@ pub struct AnovaRow {
     /// Its F test.
     #[serde(flatten)]
     pub test: FTest,
+    /// lmerTest's `Sum Sq`: `mean_sq * num_df`.
+    pub sum_sq: f64,
+    /// lmerTest's `Mean Sq`: `F sigma^2`, with the F before Kenward-Roger's scaling when
+    /// that method is in use (as lmerTest does).
+    pub mean_sq: f64,
+    /// Partial eta squared from the F test, [`eta_squared_partial`] (effectsize's
+    /// `F_to_eta2`).
+    pub eta2_partial: f64,
+}
+
+/// Partial eta squared of a term from its F test: `F df1 / (F df1 + df2)` (what R's
+/// effectsize computes for a mixed model's ANOVA table, `F_to_eta2`; with the
+/// denominator df of the test, Satterthwaite's or Kenward-Roger's). The share of the
+/// variance not explained by the other terms that this term explains, on the scale of
+/// the F test.
+pub fn eta_squared_partial(f: f64, num_df: f64, den_df: f64) -> f64 {
+    f * num_df / (f * num_df + den_df)
 }
 
 /// One fixed-effect coefficient with its t test and confidence interval.
@@ -142,9 +161,21 @@ impl LmmFit {
     /// `KRmodcomp` after [`LmmFit::use_kenward_roger`]); `L` has one row per hypothesis. Rows that are linearly dependent are dropped (the numerator df
     /// is the rank).
     pub fn contest_md(&self, l: &DMatrix<f64>) -> FTest {
+        self.contest_md_unscaled(l).0
+    }
+
+    /// [`LmmFit::contest_md`] and the F before Kenward-Roger's scaling (the F itself
+    /// with Satterthwaite's df), from which lmerTest computes the mean square.
+    fn contest_md_unscaled(&self, l: &DMatrix<f64>) -> (FTest, f64) {
         if let Some(kr) = &self.kenward_roger {
             return kr.f_test(self, l);
         }
+        let test = self.contest_md_satterthwaite(l);
+        let f = test.f;
+        (test, f)
+    }
+
+    fn contest_md_satterthwaite(&self, l: &DMatrix<f64>) -> FTest {
         if l.nrows() == 1 {
             return f_from_t(&self.contest_1d(&l.row(0).transpose()));
         }
@@ -178,32 +209,48 @@ impl LmmFit {
         }
     }
 
-    /// The Type III ANOVA table with Satterthwaite df (`anova(lmerTest::lmer(...))`).
+    /// The Type III ANOVA table with Satterthwaite df (`anova(lmerTest::lmer(...))`),
+    /// with lmerTest's `Sum Sq` and `Mean Sq` and each term's partial eta squared.
     ///
-    /// The hypotheses are lmerTest's for treatment coding without interactions: each
-    /// term's coefficients are zero. For a model with a single fixed term lmerTest uses
-    /// the Type I hypotheses (rows of the Doolittle factor of `X'X`), which test the same
-    /// thing but rotate the rows and so can change the combined df in unbalanced data;
-    /// that is reproduced here too.
+    /// The hypotheses are lmerTest's for treatment coding (the `type3` module): without
+    /// interactions, each term's coefficients are zero; a term inside an interaction is
+    /// tested averaged equally over the other factor's levels. For a model with a single
+    /// fixed term lmerTest uses the Type I hypotheses (rows of the Doolittle factor of
+    /// `X'X`), which test the same thing but rotate the rows and so can change the
+    /// combined df in unbalanced data; that is reproduced here too.
     pub fn anova(&self) -> Vec<AnovaRow> {
         let p = self.design.p();
         let single = self.design.terms.len() <= 1 || p <= 1;
-        let doolittle = single.then(|| doolittle_upper(&self.design.x));
+        let hypotheses: Vec<DMatrix<f64>> = if single {
+            let u = doolittle_upper(&self.design.x);
+            self.design
+                .terms
+                .iter()
+                .map(|term| {
+                    let mut l = DMatrix::zeros(term.columns.len(), p);
+                    for (i, col) in term.columns.clone().enumerate() {
+                        l.row_mut(i).copy_from(&u.row(col));
+                    }
+                    l
+                })
+                .collect()
+        } else {
+            type3_hypotheses(&self.design)
+        };
+        let sigma2 = self.sigma * self.sigma;
         self.design
             .terms
             .iter()
-            .map(|term| {
-                let rows = term.columns.len();
-                let mut l = DMatrix::zeros(rows, p);
-                for (i, col) in term.columns.clone().enumerate() {
-                    match &doolittle {
-                        Some(u) => l.row_mut(i).copy_from(&u.row(col)),
-                        None => l[(i, col)] = 1.0,
-                    }
-                }
+            .zip(hypotheses)
+            .map(|(term, l)| {
+                let (test, f_unscaled) = self.contest_md_unscaled(&l);
+                let mean_sq = f_unscaled * sigma2;
                 AnovaRow {
                     term: term.name.clone(),
-                    test: self.contest_md(&l),
+                    sum_sq: mean_sq * test.num_df,
+                    mean_sq,
+                    eta2_partial: eta_squared_partial(test.f, test.num_df, test.den_df),
+                    test,
                 }
             })
             .collect()
@@ -233,23 +280,23 @@ impl LmmFit {
     /// All pairwise differences between the levels of factor `term`, in level order
     /// (reference first), `A - B` for `A` before `B`, with p-values adjusted by
     /// `adjust`. `None` if `term` is not a factor of the model.
+    ///
+    /// Each is the difference of the two levels' estimated marginal means as emmeans
+    /// computes them (`pairs(emmeans(fit, ~ term))`): on the reference grid of every
+    /// factor's levels, with numeric variables at their mean over the rows used, averaged
+    /// with equal weights. Without interactions that is the difference of the two
+    /// levels' coefficients (the reference's is 0), whatever the other terms are held
+    /// at; where `term` is in an interaction, the interaction's coefficients enter
+    /// averaged over the other factor's levels (or at the numeric variable's mean).
     pub fn pairwise(&self, term: &str, adjust: Adjust) -> Option<Vec<PairwiseContrast>> {
-        let term = self.design.terms.iter().find(|t| t.name == term)?;
-        let TermKind::Factor { levels } = &term.kind else {
+        let index = self.design.terms.iter().position(|t| t.name == term)?;
+        let TermKind::Factor { levels } = &self.design.terms[index].kind else {
             return None;
         };
-        let p = self.design.p();
-        let column = |level: usize| (level > 0).then(|| term.columns.start + level - 1);
         let mut out = Vec::new();
         for a in 0..levels.len() {
             for b in a + 1..levels.len() {
-                let mut l = DVector::zeros(p);
-                if let Some(c) = column(a) {
-                    l[c] += 1.0;
-                }
-                if let Some(c) = column(b) {
-                    l[c] -= 1.0;
-                }
+                let l = self.level_difference(index, a, b);
                 let test = self.contest_1d(&l);
                 out.push(PairwiseContrast {
                     contrast: format!("{} - {}", levels[a], levels[b]),
@@ -277,6 +324,63 @@ impl LmmFit {
             }
         }
         Some(out)
+    }
+}
+
+impl LmmFit {
+    /// The coefficients of `EMM(level a) - EMM(level b)` of factor term `factor` (see
+    /// [`LmmFit::pairwise`]): a design column's weight is its average over the
+    /// reference grid at level `a` minus that at level `b`. A main effect's column is
+    /// the level's indicator; an interaction's is a product of its variables' columns,
+    /// whose grid average is the product of each variable's (the factor's own indicator,
+    /// `1/levels` for another factor's level, the mean for a numeric variable).
+    fn level_difference(&self, factor: usize, a: usize, b: usize) -> DVector<f64> {
+        let design = &self.design;
+        let mut l = DVector::zeros(design.p());
+        let own = |level: usize| (level > 0).then(|| level - 1);
+        let mut add = |col: usize, position: Option<usize>, weight: f64| {
+            if position == own(a) {
+                l[col] += weight;
+            }
+            if position == own(b) {
+                l[col] -= weight;
+            }
+        };
+        let main = &design.terms[factor];
+        for (k, col) in main.columns.clone().enumerate() {
+            add(col, Some(k), 1.0);
+        }
+        for term in &design.terms {
+            let TermKind::Interaction { of } = &term.kind else {
+                continue;
+            };
+            if !of.contains(&factor) {
+                continue;
+            }
+            // Walk the columns in the design's order (the first variable fastest).
+            let sizes: Vec<usize> = of.iter().map(|&t| design.terms[t].columns.len()).collect();
+            for (k, col) in term.columns.clone().enumerate() {
+                let (mut rest, mut weight, mut position) = (k, 1.0, None);
+                for (&t, &size) in of.iter().zip(&sizes) {
+                    let j = rest % size;
+                    rest /= size;
+                    let component = &design.terms[t];
+                    if t == factor {
+                        position = Some(j);
+                        continue;
+                    }
+                    weight *= match &component.kind {
+                        TermKind::Factor { levels } => 1.0 / levels.len() as f64,
+                        _ => {
+                            let c = component.columns.start + j;
+                            design.x.column(c).mean()
+                        }
+                    };
+                }
+                add(col, position, weight);
+            }
+        }
+        l
     }
 }
 

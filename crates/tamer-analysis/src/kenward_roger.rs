@@ -155,8 +155,8 @@ impl KenwardRoger {
     }
 
     /// The F test of `L beta = 0` (pbkrtest's `KRmodcomp`: scaled Wald statistic on the
-    /// adjusted covariance).
-    pub(crate) fn f_test(&self, fit: &LmmFit, l: &DMatrix<f64>) -> FTest {
+    /// adjusted covariance) and the F before the scaling (`FtestU`).
+    pub(crate) fn f_test(&self, fit: &LmmFit, l: &DMatrix<f64>) -> (FTest, f64) {
         let q = l.clone().svd(false, false).rank(1e-9 * l.amax().max(1.0)) as f64;
         let lb = l * &fit.beta;
         let wald = (l * &self.phi_a * l.transpose())
@@ -166,11 +166,12 @@ impl KenwardRoger {
             .df_and_scaling(&fit.vcov, l, q)
             .unwrap_or((f64::NAN, f64::NAN));
         let f = scaling * wald / q;
-        FTest {
+        let test = FTest {
             f,
             num_df: q,
             den_df,
             p: crate::inference::f_upper(f, q, den_df),
-        }
+        };
+        (test, wald / q)
     }
 }

@@ -186,6 +186,43 @@ pub struct LmmFit {
     pub(crate) kenward_roger: Option<KenwardRoger>,
 }
 
+/// Nakagawa & Schielzeth's (2013) R squared of a mixed model, in Johnson's (2014) form
+/// for a random intercept: with `var_fixed` the variance of the fixed part's fitted
+/// values `X beta` (R's `var`, divisor `n - 1`), `var_random = sigma_b^2` and
+/// `var_residual = sigma^2`,
+/// `marginal = var_fixed / (var_fixed + var_random + var_residual)` (what the fixed
+/// effects explain) and `conditional = (var_fixed + var_random) / (same)` (fixed
+/// effects and participants together), as R's `performance::r2_nakagawa` computes them.
+/// At a boundary fit `var_random = 0` and both are equal (performance then gives no
+/// conditional value).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct RSquared {
+    /// Variance of `X beta` over the rows used.
+    pub var_fixed: f64,
+    /// Variance of the random intercepts, `sigma_b^2`.
+    pub var_random: f64,
+    /// Residual variance, `sigma^2`.
+    pub var_residual: f64,
+    /// Marginal R squared (fixed effects).
+    pub marginal: f64,
+    /// Conditional R squared (fixed and random effects).
+    pub conditional: f64,
+}
+
+impl RSquared {
+    /// The two ratios from the three variances.
+    pub fn from_variances(var_fixed: f64, var_random: f64, var_residual: f64) -> Self {
+        let total = var_fixed + var_random + var_residual;
+        Self {
+            var_fixed,
+            var_random,
+            var_residual,
+            marginal: var_fixed / total,
+            conditional: (var_fixed + var_random) / total,
+        }
+    }
+}
+
 /// How the tests get their denominator degrees of freedom.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum Ddf {
@@ -319,6 +356,15 @@ impl LmmFit {
             ));
         }
         out
+    }
+
+    /// Nakagawa & Schielzeth's marginal and conditional R squared ([`RSquared`]).
+    pub fn r_squared(&self) -> RSquared {
+        let fitted = &self.design.x * &self.beta;
+        let n = fitted.len() as f64;
+        let mean = fitted.mean();
+        let var_fixed = fitted.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        RSquared::from_variances(var_fixed, self.sigma_b().powi(2), self.sigma.powi(2))
     }
 
     /// Log-likelihood (restricted for REML), `-deviance / 2`.
@@ -481,6 +527,13 @@ pub(crate) fn brent_min(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> (f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn r_squared_is_johnsons_ratio_of_variances() {
+        // var_fixed 2, var_random 1, var_residual 1: R2m = 2/4, R2c = 3/4.
+        let r2 = RSquared::from_variances(2.0, 1.0, 1.0);
+        assert_eq!((r2.marginal, r2.conditional), (0.5, 0.75));
+    }
 
     #[test]
     fn brent_finds_the_minimum_of_a_parabola() {

@@ -1,6 +1,7 @@
-//! The report's figures, each as PNG and SVG: a normal Q-Q plot of a model's residuals
-//! and the paper's Fig. 2 (per-condition means with 95% confidence intervals over each
-//! participant's points, with the significant pairwise differences marked).
+//! The report's figures, each as PNG and SVG: a normal Q-Q plot of a model's residuals,
+//! the paper's Fig. 2 (per-condition means with 95% confidence intervals over each
+//! participant's points, with the significant pairwise differences marked) and the
+//! learning curves (mean episode return per episode and condition with a 95% band).
 //!
 //! PNG text is drawn with DejaVu Sans (shipped in `assets/fonts/`, Bitstream Vera
 //! licence beside it), so figures look the same on machines without fonts.
@@ -11,6 +12,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
+use crate::curves::LearningCurve;
 use crate::error::{AnalysisError, Result};
 
 static FONT: Once = Once::new();
@@ -302,6 +304,98 @@ pub fn condition_plot(
         marked: significant.iter().filter(|s| s.p < 0.05).collect(),
     };
     both_formats(stem, (640, 480), &figure)
+}
+
+/// Line colours of the learning curves, one per condition (then repeated).
+const CURVE_COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+struct CurveFigure<'a> {
+    title: &'a str,
+    curves: &'a [LearningCurve],
+}
+
+impl Figure for CurveFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult {
+        let points = || self.curves.iter().flat_map(|c| c.points.iter());
+        let x_min = points().map(|p| p.episode).fold(f64::INFINITY, f64::min);
+        let x_max = points()
+            .map(|p| p.episode)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let lo = points().map(|p| p.lower).fold(f64::INFINITY, f64::min);
+        let hi = points().map(|p| p.upper).fold(f64::NEG_INFINITY, f64::max);
+        let (x_min, x_max) = if x_min.is_finite() {
+            (x_min, x_max.max(x_min + 1.0))
+        } else {
+            (0.0, 1.0)
+        };
+        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
+        let span = (hi - lo).max(1e-9);
+
+        area.fill(&WHITE).map_err(text_error)?;
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x_min..x_max, (lo - 0.05 * span)..(hi + 0.05 * span))
+            .map_err(text_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("Training episode")
+            .y_desc("Episode return")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(text_error)?;
+        for (k, curve) in self.curves.iter().enumerate() {
+            let colour = CURVE_COLOURS[k % CURVE_COLOURS.len()];
+            let band: Vec<(f64, f64)> = curve
+                .points
+                .iter()
+                .map(|p| (p.episode, p.upper))
+                .chain(curve.points.iter().rev().map(|p| (p.episode, p.lower)))
+                .collect();
+            chart
+                .draw_series([Polygon::new(band, colour.mix(0.18).filled())])
+                .map_err(text_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    curve.points.iter().map(|p| (p.episode, p.mean)),
+                    colour.stroke_width(2),
+                ))
+                .map_err(text_error)?
+                .label(curve.condition.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(text_error)?;
+        Ok(())
+    }
+}
+
+/// The learning curves of one domain: per condition the mean episode return over
+/// participants per training episode (line) and its 95% t confidence interval (band).
+/// Writes `<stem>.png` and `<stem>.svg`.
+pub fn learning_curve_plot(
+    stem: &Path,
+    title: &str,
+    curves: &[LearningCurve],
+) -> Result<(PathBuf, PathBuf)> {
+    both_formats(stem, (720, 480), &CurveFigure { title, curves })
 }
 
 #[cfg(test)]

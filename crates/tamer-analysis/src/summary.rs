@@ -1,7 +1,8 @@
 //! A fitted model's results as plain data (what `--json` prints and the report shows),
 //! and the report's document blocks, rendered to Markdown or HTML.
+use crate::design::TermKind;
 use crate::inference::{Adjust, AnovaRow, Coefficient, PairwiseContrast};
-use crate::lmm::{Ddf, LmmFit, Method};
+use crate::lmm::{Ddf, LmmFit, Method, RSquared};
 
 /// Everything the report and `--json` say about one fit.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -28,8 +29,10 @@ pub struct ModelSummary {
     pub deviance: f64,
     /// The variance component is at its boundary 0.
     pub boundary: bool,
-    /// Type III F tests with Satterthwaite df.
+    /// Type III F tests with Satterthwaite df, sums of squares and partial eta squared.
     pub anova: Vec<AnovaRow>,
+    /// Nakagawa & Schielzeth's marginal and conditional R squared.
+    pub r_squared: RSquared,
     /// Coefficients with t tests and 95% confidence intervals.
     pub coefficients: Vec<Coefficient>,
     /// The factor compared pairwise (none if the model has no factor).
@@ -38,14 +41,28 @@ pub struct ModelSummary {
     pub adjust: Adjust,
     /// Pairwise comparisons of `contrast_term`'s levels.
     pub contrasts: Vec<PairwiseContrast>,
+    /// What the contrasts are and over which family their p-values are adjusted, in
+    /// words (none without contrasts).
+    pub contrast_method: Option<String>,
     /// Warnings the reader must see (boundary fit, dropped rows, ...).
     pub warnings: Vec<String>,
 }
 
 impl ModelSummary {
     /// Summarises `fit`, comparing the levels of `contrast_term` pairwise (the first
-    /// factor among the fixed effects when `None`).
+    /// factor among the fixed effects when `None`); the contrasts' family is "this model".
     pub fn new(fit: &LmmFit, contrast_term: Option<&str>, adjust: Adjust) -> Self {
+        Self::new_in_scope(fit, contrast_term, adjust, "this model")
+    }
+
+    /// [`ModelSummary::new`], naming the contrasts' family `scope` (e.g. "this outcome
+    /// and domain") in [`ModelSummary::contrast_method`].
+    pub fn new_in_scope(
+        fit: &LmmFit,
+        contrast_term: Option<&str>,
+        adjust: Adjust,
+        scope: &str,
+    ) -> Self {
         let design = &fit.design;
         let term = contrast_term.map(str::to_owned).or_else(|| {
             design
@@ -81,7 +98,12 @@ impl ModelSummary {
             deviance: fit.deviance,
             boundary: fit.boundary,
             anova: fit.anova(),
+            r_squared: fit.r_squared(),
             coefficients: fit.coefficients(0.95),
+            contrast_method: term
+                .as_deref()
+                .filter(|_| !contrasts.is_empty())
+                .map(|t| contrast_method(fit, t, adjust, scope)),
             contrast_term: term,
             adjust,
             contrasts,
@@ -110,26 +132,48 @@ impl ModelSummary {
             Ddf::KenwardRoger => "Kenward-Roger's",
         };
         out.push(Block::Paragraph(format!(
-            "Type III F tests, {ddf} denominator df (as R's lmerTest):"
+            "Type III F tests, {ddf} denominator df (as R's lmerTest; Mean Sq = F sigma^2, \
+             Sum Sq = Mean Sq x num df, as lmerTest prints them); partial eta^2 = F num df / \
+             (F num df + den df), as R's effectsize computes it from the F test:"
         )));
         out.push(Block::Table {
-            header: ["term", "F", "num df", "den df", "p"]
-                .map(str::to_owned)
-                .to_vec(),
+            header: [
+                "term",
+                "Sum Sq",
+                "Mean Sq",
+                "num df",
+                "den df",
+                "F",
+                "p",
+                "partial eta^2",
+            ]
+            .map(str::to_owned)
+            .to_vec(),
             rows: self
                 .anova
                 .iter()
                 .map(|r| {
                     vec![
                         r.term.clone(),
-                        format!("{:.3}", r.test.f),
+                        format!("{:.3}", r.sum_sq),
+                        format!("{:.3}", r.mean_sq),
                         format!("{}", r.test.num_df),
                         format!("{:.2}", r.test.den_df),
+                        format!("{:.3}", r.test.f),
                         p_text(r.test.p),
+                        format!("{:.3}", r.eta2_partial),
                     ]
                 })
                 .collect(),
         });
+        let r2 = &self.r_squared;
+        out.push(Block::Paragraph(format!(
+            "Marginal R^2 = {:.3} (fixed effects), conditional R^2 = {:.3} (fixed effects and \
+             the random intercept): Nakagawa & Schielzeth's, in Johnson's form (variance of \
+             the fixed part's fitted values {:.4}, of the random intercept {:.4}, residual \
+             {:.4}), as R's performance::r2_nakagawa.",
+            r2.marginal, r2.conditional, r2.var_fixed, r2.var_random, r2.var_residual
+        )));
         out.push(Block::Paragraph(format!(
             "Fixed effects (treatment coding; 95% CI on the t distribution with {ddf} df):"
         )));
@@ -179,15 +223,8 @@ impl ModelSummary {
             },
             self.deviance
         )));
-        if let Some(term) = &self.contrast_term {
-            out.push(Block::Paragraph(format!(
-                "Pairwise differences of `{term}` (estimated marginal means; p adjusted by {}):",
-                match self.adjust {
-                    Adjust::Holm => "Holm's method",
-                    Adjust::Tukey => "Tukey's method",
-                    Adjust::None => "nothing",
-                }
-            )));
+        if let Some(method) = &self.contrast_method {
+            out.push(Block::Paragraph(format!("{method}:")));
             out.push(Block::Table {
                 header: ["contrast", "estimate", "SE", "df", "t", "p", "p adjusted"]
                     .map(str::to_owned)
@@ -211,6 +248,83 @@ impl ModelSummary {
         }
         out
     }
+}
+
+/// The sentence that says what the pairwise contrasts of `term` are and how their
+/// p-values are adjusted, from what [`LmmFit::pairwise`] does for this design.
+fn contrast_method(fit: &LmmFit, term: &str, adjust: Adjust, scope: &str) -> String {
+    let design = &fit.design;
+    let index = design.terms.iter().position(|t| t.name == term);
+    let k = index
+        .and_then(|i| match &design.terms[i].kind {
+            TermKind::Factor { levels } => Some(levels.len()),
+            _ => None,
+        })
+        .unwrap_or(0);
+    let m = k * k.saturating_sub(1) / 2;
+    let (mut factors, mut numerics) = (Vec::new(), Vec::new());
+    for t in &design.terms {
+        if let TermKind::Interaction { of } = &t.kind
+            && index.is_some_and(|i| of.contains(&i))
+        {
+            for &o in of.iter().filter(|&&o| Some(o) != index) {
+                let other = &design.terms[o];
+                let list = match other.kind {
+                    TermKind::Numeric => &mut numerics,
+                    _ => &mut factors,
+                };
+                let name = format!("`{}`", other.name);
+                if !list.contains(&name) {
+                    list.push(name);
+                }
+            }
+        }
+    }
+    let what = if factors.is_empty() && numerics.is_empty() {
+        "each is the difference of the two levels' coefficients (the reference level's is 0), \
+         which does not depend on the values the other terms are held at (emmeans: numeric \
+         covariates at their mean, factor covariates averaged equally over their levels)"
+            .to_owned()
+    } else {
+        let mut parts = Vec::new();
+        if !factors.is_empty() {
+            parts.push(format!(
+                "averaged with equal weights over the levels of {}",
+                factors.join(", ")
+            ));
+        }
+        if !numerics.is_empty() {
+            parts.push(format!(
+                "taken with {} at its mean over the rows used",
+                numerics.join(", ")
+            ));
+        }
+        format!(
+            "`{term}` interacts with other terms, so each difference is {} (the \
+             interaction's coefficients enter; the other covariates cancel out)",
+            parts.join(" and ")
+        )
+    };
+    let df = match fit.ddf() {
+        Ddf::Satterthwaite => "its own Satterthwaite df",
+        Ddf::KenwardRoger => "its own Kenward-Roger df and adjusted standard error",
+    };
+    let family = format!(
+        "the family of the {m} pairwise comparisons of `{term}`'s {k} levels within {scope}"
+    );
+    let adjusted = match adjust {
+        Adjust::Holm => format!("Holm-adjusted over {family}"),
+        Adjust::Tukey => format!(
+            "Tukey-adjusted (studentized range of {k} means at each contrast's own df, as \
+             emmeans' adjust = \"tukey\") over {family}"
+        ),
+        Adjust::None => format!("not adjusted ({m} comparisons within {scope})"),
+    };
+    format!(
+        "Pairwise differences of `{term}`'s estimated marginal means, as R's emmeans computes \
+         them from this treatment-coded fit: {what}. Each is a t test with {df}; the p-values \
+         are {adjusted}"
+    )
 }
 
 /// A p-value as the tables print it (4 decimals, or scientific below 0.001).

@@ -1,6 +1,9 @@
-//! The fits agree with R's lme4 + lmerTest (+ emmeans) on the committed data sets:
-//! F, both dfs, p, every coefficient's t test, the variance components and the pairwise
-//! contrasts (Holm and Tukey) to 1e-4 relative. The reference numbers were written by
+//! The fits agree with R's lme4 + lmerTest (+ emmeans, pbkrtest, effectsize,
+//! performance) on the committed data sets: F, both dfs, p, Sum Sq, Mean Sq and partial
+//! eta squared of every Type III test (models with a text covariate of five levels, race,
+//! and with the `domain:condition` interaction among them), every coefficient's t test,
+//! the variance components, Nakagawa's R squared and the pairwise contrasts (Holm and
+//! Tukey) to 1e-4 relative. The reference numbers were written by
 //! tests/fixtures/lmer/make_fixtures.R; these tests do not need R.
 use std::path::PathBuf;
 
@@ -72,9 +75,143 @@ fn cases() -> Vec<Case> {
 }
 
 #[test]
-fn there_are_balanced_unbalanced_covariate_ml_and_boundary_cases() {
+fn there_are_balanced_unbalanced_covariate_ml_boundary_race_and_interaction_cases() {
     let names: Vec<String> = cases().into_iter().map(|c| c.name).collect();
-    assert_eq!(names.len(), 7, "{names:?}");
+    assert_eq!(names.len(), 10, "{names:?}");
+    for name in [
+        "race_covariates",
+        "domains_interaction",
+        "domains_unbalanced",
+    ] {
+        assert!(names.iter().any(|n| n == name), "{names:?}");
+    }
+}
+
+/// `NA` in a fixture (an ML fit has no Kenward-Roger columns) reads as `None`.
+fn maybe(table: &Table, row: usize, column: &str) -> Option<f64> {
+    let index = table.column_index(column, "").unwrap();
+    (table.rows[row][index] != "NA").then(|| table.number(row, index).unwrap())
+}
+
+#[test]
+fn sums_of_squares_and_partial_eta_squared_match_lmertest_and_effectsize() {
+    for mut case in cases() {
+        let want = read(&format!("{}_effect_sizes.csv", case.name));
+        let got = case.fit.anova();
+        assert_eq!(got.len(), want.rows.len(), "{}", case.name);
+        for (r, row) in got.iter().enumerate() {
+            assert_eq!(row.term, text(&want, r, "term"));
+            let what = |k: &str| format!("{} {} {k}", case.name, row.term);
+            close(&what("Sum Sq"), row.sum_sq, get(&want, r, "sum_sq"), 1e-4);
+            close(
+                &what("Mean Sq"),
+                row.mean_sq,
+                get(&want, r, "mean_sq"),
+                1e-4,
+            );
+            close(
+                &what("partial eta2"),
+                row.eta2_partial,
+                get(&want, r, "eta2_partial"),
+                1e-4,
+            );
+        }
+        if case.fit.method != Method::Reml {
+            assert_eq!(maybe(&want, 0, "kr_sum_sq"), None);
+            continue;
+        }
+        case.fit.use_kenward_roger().unwrap();
+        for (r, row) in case.fit.anova().iter().enumerate() {
+            let what = |k: &str| format!("{} {} KR {k}", case.name, row.term);
+            let want_at = |k: &str| maybe(&want, r, k).unwrap();
+            close(&what("Sum Sq"), row.sum_sq, want_at("kr_sum_sq"), 1e-4);
+            close(&what("Mean Sq"), row.mean_sq, want_at("kr_mean_sq"), 1e-4);
+            close(
+                &what("partial eta2"),
+                row.eta2_partial,
+                want_at("kr_eta2_partial"),
+                1e-4,
+            );
+        }
+    }
+}
+
+#[test]
+fn nakagawa_r_squared_matches_performance() {
+    for case in cases() {
+        let want = read(&format!("{}_r2.csv", case.name));
+        let got = case.fit.r_squared();
+        let what = |k: &str| format!("{} {k}", case.name);
+        close(
+            &what("var_fixed"),
+            got.var_fixed,
+            get(&want, 0, "var_fixed"),
+            1e-4,
+        );
+        close(
+            &what("var_residual"),
+            got.var_residual,
+            get(&want, 0, "var_residual"),
+            1e-4,
+        );
+        if case.fit.boundary {
+            // lme4 stops a hair above zero; the fit here is exactly 0.
+            assert!(get(&want, 0, "var_random") < 1e-12 * got.var_residual);
+            assert_eq!(got.var_random, 0.0);
+        } else {
+            close(
+                &what("var_random"),
+                got.var_random,
+                get(&want, 0, "var_random"),
+                1e-4,
+            );
+        }
+        close(
+            &what("R2m"),
+            got.marginal,
+            get(&want, 0, "r2_marginal"),
+            1e-4,
+        );
+        close(
+            &what("R2c"),
+            got.conditional,
+            get(&want, 0, "r2_conditional"),
+            1e-4,
+        );
+    }
+}
+
+#[test]
+fn interaction_models_have_rs_terms_and_columns() {
+    let case = cases()
+        .into_iter()
+        .find(|c| c.name == "domains_unbalanced")
+        .unwrap();
+    let terms: Vec<&str> = case
+        .fit
+        .design
+        .terms
+        .iter()
+        .map(|t| t.name.as_str())
+        .collect();
+    // Given as `age:condition`, named and placed as R does: by degree, variables in the
+    // order of their main effects.
+    assert_eq!(
+        terms,
+        [
+            "domain",
+            "condition",
+            "nars_total",
+            "age",
+            "domain:condition",
+            "condition:age"
+        ]
+    );
+    let names = &case.fit.design.coef_names;
+    assert_eq!(names[7], "domainreach:conditionnlp");
+    assert_eq!(names[12], "conditionpauses:age");
+    // 9 missing tlx_raw answers dropped, as lme4's na.omit.
+    assert_eq!(case.fit.design.rows_dropped, 9);
 }
 
 #[test]
