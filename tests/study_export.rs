@@ -29,10 +29,11 @@ fn the_analysis_reads_the_export_of_headless_sessions() {
                 .collect();
         let gender = ["woman", "man"][k as usize % 2];
         let education = ["bachelor", "master"][k as usize / 3];
+        let race = ["white", "asian", "prefer_not_to_say", "black"][k as usize - 1];
         let script = serde_json::json!({
             "answers": {
                 "nars": nars,
-                "demographics": {"age": 20 + 7 * k, "gender": gender, "education": education,
+                "demographics": {"age": 20 + 7 * k, "gender": gender, "race": race, "education": education,
                                  "english_first_language": "yes"},
                 "sus": sus(3)
             },
@@ -63,6 +64,7 @@ fn the_analysis_reads_the_export_of_headless_sessions() {
     for column in [
         "age",
         "gender",
+        "race",
         "education",
         "education_label",
         "nars_total",

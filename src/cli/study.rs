@@ -8,6 +8,8 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, TranscriberConfig};
+use tamer_study::headless::TeacherScorer;
+use tamer_study::pilot::{pilot_person, pilot_script};
 use tamer_study::{
     Durability, Event, Protocol, Script, Session, VirtualClock, read_log, run_script,
 };
@@ -20,6 +22,9 @@ pub enum StudyCommand {
     Run(RunArgs),
     /// Continue an interrupted session after its last completed phase.
     Resume(RunArgs),
+    /// Run the whole study with simulated participants (expert and novice teachers, random
+    /// form answers), to try the protocol, the export and the analysis before recruiting.
+    Pilot(PilotArgs),
     /// Write tidy CSV tables (participants, sessions, conditions, episodes, evaluations,
     /// feedback, questionnaire items and scores, outcomes) from every session log.
     Export(ExportArgs),
@@ -74,6 +79,36 @@ pub struct RunArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct PilotArgs {
+    /// The protocol file, e.g. study_protocols/paper/mountain_car.json.
+    #[arg(long)]
+    protocol: PathBuf,
+    /// How many participants (P01, P02, ...; odd numbers teach as the expert, even as the
+    /// novice).
+    #[arg(long, default_value_t = 12)]
+    participants: u32,
+    /// Where the session logs go, as for `study run`.
+    #[arg(long, default_value = "pilot_data")]
+    data: PathBuf,
+    /// What scores the simulated speakers' phrases: the installed sentiment model (as the
+    /// study does) or the phrase bank's own rating (needs no models).
+    #[arg(long, value_enum, default_value = "model")]
+    scorer: PilotScorer,
+    /// Models directory (default: $TAMER_LAB_MODELS_DIR, else the user cache dir).
+    #[arg(long)]
+    models_dir: Option<PathBuf>,
+}
+
+/// `--scorer` of `study pilot`.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum PilotScorer {
+    /// The installed sentiment model.
+    Model,
+    /// The phrase bank's rating.
+    Bank,
+}
+
+#[derive(Debug, Args)]
 pub struct ExportArgs {
     /// The data directory the sessions wrote to (the --data of `study run`).
     data_dir: PathBuf,
@@ -87,6 +122,7 @@ pub fn run(command: StudyCommand) -> anyhow::Result<()> {
         StudyCommand::Plan(args) => plan(args),
         StudyCommand::Run(args) => session(args, false),
         StudyCommand::Resume(args) => session(args, true),
+        StudyCommand::Pilot(args) => pilot(args),
         StudyCommand::Export(args) => export(args),
     }
 }
@@ -132,28 +168,7 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
     let wall = Instant::now();
     let protocol = Protocol::load(&args.protocol)?;
     let script = Script::load(script_path, &protocol)?;
-    let mut speech = if script.needs_speech() {
-        let models = ModelsDir::resolve(args.models_dir.clone());
-        Some(
-            SpeechPipeline::installed(&models, TranscriberConfig::default()).with_context(
-                || {
-                    format!(
-                        "{} plays recorded speech or scores a teacher's phrases, which needs the speech models in {}",
-                        script_path.display(),
-                        models.root().display()
-                    )
-                },
-            )?,
-        )
-    } else {
-        None
-    };
-    let needs_teacher = script.blocks.values().any(|b| b.teacher.is_some());
-    let oracle = if needs_teacher {
-        Some(tamer_teacher::oracle_for(protocol.domain.kind()))
-    } else {
-        None
-    };
+    let mut speech = speech_for(&script, args.models_dir.clone())?;
     let mut clock = VirtualClock::default();
     let mut session = if resume {
         Session::resume(
@@ -174,6 +189,45 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
             max_wait: std::time::Duration::from_millis(100),
         });
     }
+    let summary = drive(&mut session, &mut clock, &script, speech.as_mut(), "")?;
+    report(
+        session.log_path(),
+        &summary,
+        wall.elapsed().as_secs_f64(),
+        args.json,
+    )
+}
+
+/// The speech pipeline a script needs (recorded speech, or phrases scored by the model).
+fn speech_for(
+    script: &Script,
+    models_dir: Option<PathBuf>,
+) -> anyhow::Result<Option<SpeechPipeline>> {
+    if !script.needs_speech() {
+        return Ok(None);
+    }
+    let models = ModelsDir::resolve(models_dir);
+    let pipeline = SpeechPipeline::installed(&models, TranscriberConfig::default())
+        .with_context(|| {
+            format!(
+                "{} plays recorded speech or scores a teacher's phrases, which needs the speech models in {}",
+                script.source.display(),
+                models.root().display()
+            )
+        })?;
+    Ok(Some(pipeline))
+}
+
+/// Runs a script's session to its end with a progress bar (`label` before the stage name).
+fn drive(
+    session: &mut Session,
+    clock: &mut VirtualClock,
+    script: &Script,
+    speech: Option<&mut SpeechPipeline>,
+    label: &str,
+) -> anyhow::Result<tamer_study::RunSummary> {
+    let needs_teacher = script.blocks.values().any(|b| b.teacher.is_some());
+    let oracle = needs_teacher.then(|| tamer_teacher::oracle_for(session.protocol().domain.kind()));
     let log = session.log_path().to_owned();
     let bar = ProgressBar::new(session.stages().len() as u64);
     bar.set_style(
@@ -182,19 +236,55 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
             .progress_chars("=> "),
     );
     let summary = run_script(
-        &mut session,
-        &mut clock,
-        &script,
-        speech.as_mut(),
+        session,
+        clock,
+        script,
+        speech,
         oracle,
         &mut |index, _, name| {
             bar.set_position(index as u64);
-            bar.set_message(name.to_owned());
+            bar.set_message(format!("{label}{name}"));
         },
     )
     .with_context(|| format!("the session log so far is intact at {}", log.display()))?;
     bar.finish_and_clear();
-    report(&log, &summary, wall.elapsed().as_secs_f64(), args.json)
+    Ok(summary)
+}
+
+/// Runs every pilot participant's session, then says how to export and analyse them.
+fn pilot(args: PilotArgs) -> anyhow::Result<()> {
+    let protocol = Protocol::load(&args.protocol)?;
+    let scorer = match args.scorer {
+        PilotScorer::Model => TeacherScorer::Model,
+        PilotScorer::Bank => TeacherScorer::Bank,
+    };
+    let mut speech = None;
+    for number in 1..=args.participants {
+        let participant = tamer_study::participant_id(number);
+        let script = pilot_script(&protocol, number, scorer)?;
+        if speech.is_none() {
+            speech = speech_for(&script, args.models_dir.clone())?;
+        }
+        let mut clock = VirtualClock::default();
+        let mut session = Session::start(protocol.clone(), &args.data, &participant, &clock)?;
+        session.set_durability(Durability::Grouped {
+            max_wait: std::time::Duration::from_millis(100),
+        });
+        let label = format!("{participant} ({}) ", pilot_person(number));
+        let summary = drive(&mut session, &mut clock, &script, speech.as_mut(), &label)?;
+        println!(
+            "{participant} ({}): {} key presses, {} utterances scored, log {}",
+            pilot_person(number),
+            summary.keys,
+            summary.utterances.len(),
+            session.log_path().display()
+        );
+    }
+    println!(
+        "next: tamer-lab study export {} --out EXPORT && tamer-lab analyze EXPORT --out REPORT",
+        args.data.display()
+    );
+    Ok(())
 }
 
 /// Prints the outcome, each condition's agent score and the speech heard.
@@ -204,7 +294,10 @@ fn report(
     wall_s: f64,
     json: bool,
 ) -> anyhow::Result<()> {
-    let records = read_log(log)?.records;
+    let contents = read_log(log)?;
+    let silent = contents.spoken_conditions_without_speech();
+    let discarded = contents.discarded_utterances();
+    let records = contents.records;
     let evaluations: Vec<(String, f64)> = records
         .iter()
         .filter_map(|r| match &r.event {
@@ -240,7 +333,7 @@ fn report(
             "evaluations": evaluations,
         });
         println!("{value}");
-        return Ok(());
+        return refuse_silent_conditions(log, &silent, discarded);
     }
     println!(
         "{outcome}: {} events in {} ({:.0} s of session time in {wall_s:.1} s)",
@@ -261,7 +354,36 @@ fn report(
     for (text, score) in &summary.utterances {
         println!("    {score:+.2}  {text:?}");
     }
-    Ok(())
+    refuse_silent_conditions(log, &silent, discarded)
+}
+
+/// A session whose spoken condition scored no utterance while utterances were heard (and
+/// discarded) is not a clean finish: the speech path failed on every one. One where nothing
+/// was heard at all gets a warning (a participant may stay silent, a short test block may
+/// end before a simulated speaker speaks).
+fn refuse_silent_conditions(
+    log: &Path,
+    silent: &[tamer_learner::Condition],
+    discarded: usize,
+) -> anyhow::Result<()> {
+    if silent.is_empty() {
+        return Ok(());
+    }
+    let names: Vec<&str> = silent.iter().map(|c| c.id()).collect();
+    if discarded == 0 {
+        eprintln!(
+            "warning: the spoken condition(s) {} heard no speech at all: was the microphone on?",
+            names.join(", ")
+        );
+        return Ok(());
+    }
+    bail!(
+        "the session ran to its end, but the spoken condition(s) {} scored no utterance \
+         ({discarded} heard in the session were discarded): check the speech with \
+         `tamer-lab models status` and `tamer-lab listen`; the log is intact at {}",
+        names.join(", "),
+        log.display()
+    )
 }
 
 fn export(args: ExportArgs) -> anyhow::Result<()> {

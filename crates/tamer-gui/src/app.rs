@@ -513,12 +513,14 @@ impl GuiApp {
             }
             ScreenView::Questionnaire {
                 instrument,
+                item_order,
                 condition,
                 problems,
             } => self.questionnaire(
                 ui,
                 view.stage.0,
                 instrument,
+                item_order,
                 *condition,
                 problems.as_deref(),
             ),
@@ -637,6 +639,7 @@ impl GuiApp {
         ui: &mut Ui,
         stage: usize,
         instrument: &Instrument,
+        item_order: &[usize],
         condition: Option<Condition>,
         problems: Option<&str>,
     ) {
@@ -681,9 +684,9 @@ impl GuiApp {
                 }
                 ui.label(&instrument.instructions);
                 ui.add_space(8.0);
-                for (n, item) in instrument.items.iter().enumerate() {
+                for (n, &i) in item_order.iter().enumerate() {
                     ui.separator();
-                    item_widget(ui, n + 1, item, &mut self.form);
+                    item_widget(ui, n + 1, &instrument.items[i], &mut self.form);
                 }
             });
         });

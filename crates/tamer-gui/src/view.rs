@@ -20,6 +20,8 @@ pub enum ScreenView {
     Questionnaire {
         /// The instrument (shared: the same form is published many times).
         instrument: Arc<Instrument>,
+        /// The order to show its items in (indices into its items).
+        item_order: Vec<usize>,
         /// The condition just finished.
         condition: Option<Condition>,
         /// Why the last submission was refused.
@@ -77,6 +79,7 @@ impl SessionView {
             },
             Screen::Questionnaire {
                 instrument,
+                item_order,
                 condition,
                 problems,
             } => ScreenView::Questionnaire {
@@ -84,6 +87,7 @@ impl SessionView {
                     .entry(instrument.id.clone())
                     .or_insert_with(|| Arc::new((*instrument).clone()))
                     .clone(),
+                item_order: item_order.clone(),
                 condition: *condition,
                 problems: problems.map(str::to_owned),
             },

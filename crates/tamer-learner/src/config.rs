@@ -510,6 +510,20 @@ fn unit_interval(field: &str, value: f64) -> Result<(), LearnerError> {
     }
 }
 
+/// Which defaults a study's condition learners start from: a protocol's `learner_presets`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LearnerPresets {
+    /// The tuned study ([`Condition::learner_preset`]): credit fitted to the teacher's
+    /// measured delay, random moves in training, evaluation on H's weight average, and for
+    /// the arm the inputs and window it needs. Departs from the paper on purpose.
+    #[default]
+    Tuned,
+    /// The paper as written ([`Condition::paper_learner`]): uniform credit over the 10
+    /// previous pairs, greedy moves, evaluation on H itself.
+    Paper,
+}
+
 /// The study's four conditions, by their CLI and protocol names.
 ///
 /// The pause variants share their twin's learner; pausing is the study engine's business.
@@ -541,15 +555,28 @@ impl Condition {
         }
     }
 
-    /// The learner preset for teaching `env`: the paper adds artificial states and the
-    /// target network only in the NLP conditions; [`LearnerConfig::for_env`] adds what the
-    /// task needs.
+    /// The tuned study's learner for teaching `env`: [`Condition::paper_learner`] with
+    /// what [`LearnerConfig::for_env`] adds for the task.
     pub fn learner_preset(self, env: EnvKind) -> LearnerConfig {
+        self.paper_learner().for_env(env)
+    }
+
+    /// The paper's learner for this condition, the same on every task: the paper adds
+    /// artificial states and the target network only in the NLP conditions, "to match the
+    /// original Deep TAMER paper exactly as our baseline" (Section IV).
+    pub fn paper_learner(self) -> LearnerConfig {
         match self {
             Condition::DeepTamer | Condition::DeepTamerPauses => LearnerConfig::deep_tamer(),
             Condition::Nlp | Condition::NlpPauses => LearnerConfig::nlp(),
         }
-        .for_env(env)
+    }
+
+    /// This condition's learner from the given family of presets.
+    pub fn learner_from(self, presets: LearnerPresets, env: EnvKind) -> LearnerConfig {
+        match presets {
+            LearnerPresets::Tuned => self.learner_preset(env),
+            LearnerPresets::Paper => self.paper_learner(),
+        }
     }
 
     /// Whether the simulation pauses for feedback in this condition.

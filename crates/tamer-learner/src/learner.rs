@@ -1,6 +1,7 @@
 //! The learner the study engine drives step by step.
 //!
 //! ```text
+//! start_episode()               a new episode: no credit window spans its start
 //! record_step(obs, action, t)   the agent took `action` in `obs`, shown at time t
 //! give_feedback(event)          credit the recent pairs, store the window, update once
 //! on_env_step()                 every N environment steps, a minibatch from the buffer
@@ -55,6 +56,8 @@ struct Experience {
     obs: Observation,
     action: usize,
     time: f64,
+    /// Which episode it belongs to ([`Learner::start_episode`] counts them).
+    episode: u64,
 }
 
 /// A credited pair: (s_t, a_t, c_t).
@@ -85,6 +88,8 @@ pub struct Learner {
     average: Option<FrozenNetwork>,
     optimizer: AdamW,
     history: VecDeque<Experience>,
+    /// Episodes started so far: the episode of the next recorded pair.
+    episode: u64,
     buffer: VecDeque<FeedbackWindow>,
     rng: ChaCha8Rng,
     env_steps: u64,
@@ -152,6 +157,7 @@ impl Learner {
             average,
             optimizer,
             history: VecDeque::with_capacity(HISTORY_CAPACITY),
+            episode: 0,
             buffer: VecDeque::new(),
             rng,
             env_steps: 0,
@@ -242,8 +248,18 @@ impl Learner {
             obs: Observation::from_slice(obs),
             action,
             time,
+            episode: self.episode,
         });
         Ok(())
+    }
+
+    /// Marks the start of a new episode: the pairs recorded from now on belong to it. A
+    /// feedback event is credited only to pairs of the episode on screen at its time (the
+    /// last pair shown at or before it), so no window spans an episode boundary: a verdict
+    /// on a fresh start is not about how the last episode ended, and a verdict on the end
+    /// that is scored after the next episode began (speech) still credits the ended one.
+    pub fn start_episode(&mut self) {
+        self.episode += 1;
     }
 
     /// Credits a feedback event to the recent pairs (the configured window), stores the
@@ -263,7 +279,28 @@ impl Learner {
         if !(-2.0..=2.0).contains(&event.value) {
             return Err(LearnerError::FeedbackOutOfRange { value: event.value });
         }
-        let times: Vec<f64> = self.history.iter().map(|e| e.time).collect();
+        // The episode on screen at the feedback's time, and its stretch of the history.
+        let on_screen = self
+            .history
+            .iter()
+            .rev()
+            .find(|e| e.time <= event.time)
+            .map(|e| e.episode);
+        let (first, times): (usize, Vec<f64>) = match on_screen {
+            Some(episode) => {
+                let first = self
+                    .history
+                    .iter()
+                    .position(|e| e.episode == episode)
+                    .unwrap_or(0);
+                let times = (self.history.iter().skip(first))
+                    .take_while(|e| e.episode == episode)
+                    .map(|e| e.time)
+                    .collect();
+                (first, times)
+            }
+            None => (0, Vec::new()),
+        };
         let c = &self.config.credit;
         let credited = match c.window {
             CreditWindow::Steps => step_credit(
@@ -283,7 +320,7 @@ impl Learner {
             pairs: credited
                 .into_iter()
                 .map(|(i, weight)| {
-                    let e = self.history[i];
+                    let e = self.history[first + i];
                     CreditedPair {
                         obs: e.obs,
                         action: e.action,
@@ -736,6 +773,31 @@ mod tests {
             .collect();
         assert_eq!(ran.iter().filter(|r| **r).count(), 2);
         assert!(ran[9] && ran[19]);
+    }
+
+    #[test]
+    fn a_credit_window_never_spans_the_start_of_an_episode() {
+        let feedback = |learner: &mut Learner, time: f64| {
+            learner
+                .give_feedback(FeedbackEvent { value: 1.0, time })
+                .unwrap()
+                .credited_pairs
+        };
+        let mut learner = tiny(LearnerConfig::deep_tamer());
+        for i in 0..8 {
+            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
+        }
+        learner.start_episode();
+        // Until the next episode's first step is shown, the ended episode is on screen.
+        assert_eq!(feedback(&mut learner, 0.85), 8);
+        for i in 9..12 {
+            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
+        }
+        // Ten pairs are asked for; only the new episode's 3 are credited.
+        assert_eq!(feedback(&mut learner, 1.15), 3);
+        // A verdict from the old episode's time (speech scored late) credits the old
+        // episode's pairs up to its time, none of the new one's.
+        assert_eq!(feedback(&mut learner, 0.45), 5);
     }
 
     #[test]

@@ -5,7 +5,8 @@
 //! pairs shown just before it ([`config::CreditConfig`]), stored in a buffer and replayed
 //! (Deep TAMER). The paper (Section III) adds artificial states drawn around each credited
 //! state (Eq. 1) whose labels mix the feedback with a target network's prediction
-//! (Eq. 2-4). [`Condition::learner_preset`] gives the study's presets; every component can
+//! (Eq. 2-4). [`Condition::paper_learner`] gives the paper's learners and
+//! [`Condition::learner_preset`] the tuned study's ([`LearnerPresets`]); every component can
 //! be switched on its own in [`LearnerConfig`].
 
 pub mod config;
@@ -15,7 +16,7 @@ mod learner;
 pub mod network;
 mod process;
 
-pub use config::{Condition, LearnerConfig};
+pub use config::{Condition, LearnerConfig, LearnerPresets};
 pub use error::LearnerError;
 pub use learner::{FeedbackEvent, Learner, UpdateReport};
 pub use process::prepare_process_for_small_networks;

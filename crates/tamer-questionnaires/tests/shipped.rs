@@ -280,6 +280,7 @@ fn demographics_records_covariates_and_needs_self_description_text() {
     let demo = load("demographics.json");
     let mut a: Answers = [
         ("gender", "prefer_not_to_say"),
+        ("race", "asian"),
         ("education", "master"),
         ("english_first_language", "no"),
     ]
@@ -292,6 +293,8 @@ fn demographics_records_covariates_and_needs_self_description_text() {
     assert_eq!(s.get("english_first_language"), Some(0.0));
     assert_eq!(s.get("gender"), None);
     assert_eq!(s.categories["gender"], "prefer_not_to_say");
+    assert_eq!(s.categories["race"], "asian");
+    assert_eq!(s.get("race"), None);
 
     a.set(
         "gender",
@@ -323,7 +326,7 @@ fn demographics_records_covariates_and_needs_self_description_text() {
 
 #[test]
 fn answers_round_trip_as_plain_json() {
-    let json = r#"{"age": 30, "gender": {"choice": "self_describe", "text": "agender"}, "education": "bachelor", "english_first_language": "yes"}"#;
+    let json = r#"{"age": 30, "gender": {"choice": "self_describe", "text": "agender"}, "race": "prefer_not_to_say", "education": "bachelor", "english_first_language": "yes"}"#;
     let a: Answers = serde_json::from_str(json).unwrap();
     assert_eq!(a.get("age"), Some(&Response::Number(30.0)));
     let demo = load("demographics.json");

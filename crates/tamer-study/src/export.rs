@@ -11,7 +11,7 @@
 //! | `episodes.csv` | training episode | participant, domain, condition, condition_position, episode, episode_return, steps, training_seconds |
 //! | `evaluations.csv` | greedy evaluation run | participant, domain, condition, condition_position, run, episode_return |
 //! | `feedback.csv` | feedback event | participant, domain, condition, condition_position, time, arrived, step, source, value, transcript, credited_pairs, oracle_value |
-//! | `questionnaire_items.csv` | answered item | participant, instrument, condition, item, response, text |
+//! | `questionnaire_items.csv` | answered item | participant, instrument, condition, item, position (1-based place on the form as shown; empty in older logs), response, text |
 //! | `questionnaire_scores.csv` | score | participant, instrument, condition, score, value, category |
 //! | `outcomes.csv` | participant x condition | participant, domain, condition, condition_position, sus, tlx_raw, tlx_weighted, agent_score, then the participant's covariates as in `participants.csv` |
 //!
@@ -236,6 +236,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             "instrument",
             "condition",
             "item",
+            "position",
             "response",
             "text",
         ],
@@ -307,9 +308,15 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     condition,
                     answers,
                     scores: s,
+                    item_order,
                 } => {
                     let cond = condition.map(|c| c.id().to_owned()).unwrap_or_default();
                     for (item, response) in answers.iter() {
+                        let position = item_order
+                            .iter()
+                            .position(|shown| shown == item)
+                            .map(|i| (i + 1).to_string())
+                            .unwrap_or_default();
                         let (value, text) = match response {
                             Response::Number(x) => (num(*x), String::new()),
                             Response::Choice(c) => (c.clone(), String::new()),
@@ -322,6 +329,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                             instrument.clone(),
                             cond.clone(),
                             item.to_owned(),
+                            position,
                             value,
                             text,
                         ]);

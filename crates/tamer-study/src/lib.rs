@@ -11,9 +11,11 @@
 //!              "params": {"max_episode_steps": 200}},  // episode length included
 //!   "step_rate_hz": 10.0,               // agent steps per second for people
 //!   "seed": 2021,                       // episode starts, learner weights, random orders
+//!   "learner_presets": "tuned",         // | "paper": what absent or partial learners start from
 //!   "conditions": [{"condition": "deep-tamer"},         // deep-tamer | deep-tamer-pauses |
 //!                  {"condition": "nlp", "learner": {}}], // nlp | nlp-pauses; learner: a
-//!                                       // tamer_learner::LearnerConfig, absent = the preset
+//!                                       // tamer_learner::LearnerConfig, absent = the preset,
+//!                                       // partial = merged over the condition's preset
 //!   "order": {"policy": "latin-square"},// | {"policy": "seeded-random", "seed": 0}
 //!                                       // | {"policy": "fixed", "order": ["nlp", ...]}
 //!   "practice": {"iterations": 10, "unit": "episodes", "condition": "deep-tamer"},
@@ -28,12 +30,16 @@
 //!                      "pre": ["nars", "teaching_experience", "mini_ipip", "demographics"],
 //!                      "post_condition": ["sus", "nasa_tlx"], "post_study": []},
 //!   "texts": {"welcome": "...", "practice": "...", "keys": "...", "speech": "...",
-//!             "pauses": "...", "debrief": "..."}        // optional, each with a default
-//! }
+//!             "pauses": "...", "debrief": "..."},       // optional, each with a default
+//!   "sources": {"evaluation.runs": "Section V: 20 runs"} // optional: where settings come
+//! }                                     // from (see `sources`)
 //! ```
-//! The paper leaves the training budget and the pause length open ("a few seconds"); the
-//! shipped protocols choose 15 episodes or 8 minutes (mountain car), 40 episodes or 9 minutes
-//! (reach) and 2 s.
+//! Two families are shipped. `study_protocols/paper/` is the paper as written, every setting
+//! cited to its section or marked "not in the paper" in `sources`. `study_protocols/*.json`
+//! is the tuned study: the paper's design with the tuned learners (`learner_presets`
+//! "tuned") and a balanced Latin square. The paper leaves the training budget and the pause
+//! length open ("a few seconds"); both families choose 15 episodes or 8 minutes (mountain
+//! car), 40 episodes or 9 minutes (reach) and 2 s.
 //!
 //! # Running a session
 //! [`Session::start`] (or [`Session::resume`]) opens the log; [`step`] applies one [`Input`]
@@ -45,10 +51,12 @@ mod error;
 pub mod export;
 pub mod headless;
 pub mod order;
+pub mod pilot;
 pub mod protocol;
 pub mod record;
 pub mod recorded;
 pub mod session;
+pub mod sources;
 
 pub use clock::{Clock, SystemClock, VirtualClock};
 

@@ -11,8 +11,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 pub use tamer_env::Domain;
-use tamer_env::EnvKind;
-use tamer_learner::{Condition, LearnerConfig};
+use tamer_learner::{Condition, LearnerConfig, LearnerPresets};
 use tamer_questionnaires::Instrument;
 
 /// A whole study protocol, as read from `study_protocols/<id>.json`.
@@ -30,6 +29,10 @@ pub struct Protocol {
     /// Base seed: episode starts, learner weights and random orders derive from it.
     #[serde(default)]
     pub seed: u64,
+    /// Which presets the conditions' learners start from: the tuned study's (the default)
+    /// or the paper's.
+    #[serde(default)]
+    pub learner_presets: LearnerPresets,
     /// The within-subjects conditions, each with its learner.
     pub conditions: Vec<ConditionSpec>,
     /// How each participant's condition order is chosen.
@@ -51,6 +54,10 @@ pub struct Protocol {
     /// Texts shown on the welcome, instruction and debrief screens.
     #[serde(default)]
     pub texts: Texts,
+    /// Where each setting comes from, by its path in the file ([`crate::sources`]): the
+    /// paper's section, or "not in the paper" and why. Every key must name a setting.
+    #[serde(default)]
+    pub sources: BTreeMap<String, String>,
     /// The file the protocol came from (set by the loader, not read from the file).
     #[serde(skip)]
     pub source: PathBuf,
@@ -66,20 +73,11 @@ pub struct Protocol {
 pub struct ConditionSpec {
     /// Which of the four conditions.
     pub condition: Condition,
-    /// The learner; absent means [`Condition::learner_preset`]. A partial object fills the
-    /// missing fields from the `nlp` preset (the learner config's own defaults), so give the
-    /// whole section when changing a Deep TAMER condition.
+    /// The learner; absent means the condition's preset from the protocol's
+    /// `learner_presets`. A partial object is merged over that same preset when the file is
+    /// loaded, so changing one field of a Deep TAMER condition keeps it a Deep TAMER learner.
     #[serde(default)]
     pub learner: Option<LearnerConfig>,
-}
-
-impl ConditionSpec {
-    /// The learner this condition trains on `env`: the given one or the condition's preset.
-    pub fn learner_config(&self, env: EnvKind) -> LearnerConfig {
-        self.learner
-            .clone()
-            .unwrap_or_else(|| self.condition.learner_preset(env))
-    }
 }
 
 /// What one practice "iteration" is. The paper says participants "practiced training for 10
@@ -245,17 +243,59 @@ impl Protocol {
     /// Parses and validates protocol text; `source` names the file in errors and anchors
     /// the questionnaire folder.
     pub fn from_json(text: &str, source: &Path) -> Result<Self, StudyError> {
+        let parse_error = |path: String, message: String| StudyError::ProtocolParse {
+            file: source.display().to_string(),
+            field: path,
+            message,
+        };
         let de = &mut serde_json::Deserializer::from_str(text);
-        let mut protocol: Protocol =
-            serde_path_to_error::deserialize(de).map_err(|e| StudyError::ProtocolParse {
-                file: source.display().to_string(),
-                field: e.path().to_string(),
-                message: e.inner().to_string(),
-            })?;
+        let mut protocol: Protocol = serde_path_to_error::deserialize(de)
+            .map_err(|e| parse_error(e.path().to_string(), e.inner().to_string()))?;
         protocol.source = source.to_owned();
         protocol.text = text.to_owned();
+        let raw: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| parse_error(String::new(), e.to_string()))?;
+        protocol
+            .merge_partial_learners(&raw)
+            .map_err(|(i, e)| parse_error(format!("conditions[{i}].learner"), e.to_string()))?;
         protocol.validate()?;
+        if let Some(key) = crate::sources::stale_source(&raw, &protocol.sources) {
+            return Err(invalid(
+                &protocol,
+                format!("sources.{key}"),
+                "the path of a setting in this file, with [*] for every index of a list, \
+                 e.g. conditions[*].learner.noise.c",
+            ));
+        }
         Ok(protocol)
+    }
+
+    /// Replaces each condition's learner, which serde filled from the `nlp` defaults, by its
+    /// file section merged over the condition's own preset.
+    fn merge_partial_learners(
+        &mut self,
+        raw: &serde_json::Value,
+    ) -> Result<(), (usize, serde_json::Error)> {
+        let env = self.domain.kind();
+        for (i, spec) in self.conditions.iter_mut().enumerate() {
+            let Some(partial) = raw["conditions"][i].get("learner") else {
+                continue;
+            };
+            let preset = spec.condition.learner_from(self.learner_presets, env);
+            let mut merged = serde_json::to_value(preset).map_err(|e| (i, e))?;
+            merge_json(&mut merged, partial);
+            spec.learner = Some(serde_json::from_value(merged).map_err(|e| (i, e))?);
+        }
+        Ok(())
+    }
+
+    /// The settings of the file that its `sources` do not account for (see
+    /// [`crate::sources`]); a replication protocol has none.
+    pub fn uncited_settings(&self) -> Vec<String> {
+        match serde_json::from_str::<serde_json::Value>(&self.text) {
+            Ok(raw) => crate::sources::uncited(&raw, &self.sources),
+            Err(_) => Vec::new(),
+        }
     }
 
     /// The SHA-256 of the protocol's text, in hex: what a session log records to notice a
@@ -284,12 +324,12 @@ impl Protocol {
     }
 
     /// The learner `condition` trains on this protocol's domain: its spec's learner
-    /// section, or the condition's preset (also for a condition the protocol does not list,
-    /// such as the practice block's).
+    /// section, or the condition's preset from `learner_presets` (also for a condition the
+    /// protocol does not list, such as the practice block's).
     pub fn learner_for(&self, condition: Condition) -> LearnerConfig {
-        let env = self.domain.kind();
         self.condition(condition)
-            .map_or_else(|| condition.learner_preset(env), |s| s.learner_config(env))
+            .and_then(|s| s.learner.clone())
+            .unwrap_or_else(|| condition.learner_from(self.learner_presets, self.domain.kind()))
     }
 
     /// Checks every value; the error names the first bad field and what is allowed.
@@ -421,6 +461,23 @@ impl Protocol {
             }
         }
         Ok(())
+    }
+}
+
+/// Merges `patch` into `base`: objects field by field, anything else replaced.
+fn merge_json(base: &mut serde_json::Value, patch: &serde_json::Value) {
+    match (base, patch) {
+        (serde_json::Value::Object(base), serde_json::Value::Object(patch)) => {
+            for (key, value) in patch {
+                match base.get_mut(key) {
+                    Some(slot) => merge_json(slot, value),
+                    None => {
+                        base.insert(key.clone(), value.clone());
+                    }
+                }
+            }
+        }
+        (base, patch) => *base = patch.clone(),
     }
 }
 

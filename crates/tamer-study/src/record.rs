@@ -113,6 +113,10 @@ pub enum Event {
         answers: Answers,
         /// Its scores.
         scores: Scores,
+        /// The item ids in the order the form showed them (pairwise comparisons are
+        /// shuffled; see [`crate::session::item_order`]). Empty in older logs.
+        #[serde(default)]
+        item_order: Vec<String>,
     },
     /// The agent acted.
     EnvStep {
@@ -300,6 +304,34 @@ pub struct LogContents {
     pub torn_tail: Option<Vec<u8>>,
     /// Length in bytes of the complete part.
     pub valid_len: u64,
+}
+
+impl LogContents {
+    /// The spoken conditions that were trained to their evaluation without one utterance
+    /// scored: a session that ends so has not given those conditions any feedback (a
+    /// silent or muted microphone, or a damaged model), and is not a clean finish.
+    pub fn spoken_conditions_without_speech(&self) -> Vec<Condition> {
+        let events = || self.records.iter().map(|r| &r.event);
+        events()
+            .filter_map(|e| match e {
+                Event::Evaluation { condition, .. } if condition.spoken() => Some(*condition),
+                _ => None,
+            })
+            .filter(|c| {
+                !events().any(|e| {
+                    matches!(e, Event::Feedback { condition: Some(f), source: FeedbackSource::Speech, .. } if f == c)
+                })
+            })
+            .collect()
+    }
+
+    /// Utterances heard but discarded in the whole session.
+    pub fn discarded_utterances(&self) -> usize {
+        self.records
+            .iter()
+            .filter(|r| matches!(r.event, Event::UtteranceDiscarded { .. }))
+            .count()
+    }
 }
 
 /// Reads a log. Every complete line must be a record; an unterminated last line that does
@@ -632,6 +664,52 @@ impl SessionLog {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_spoken_condition_evaluated_without_one_scored_utterance_is_named() {
+        let record = |seq, event| Record {
+            seq,
+            time: seq as f64,
+            wall: 0.0,
+            event,
+        };
+        let evaluation = |condition| Event::Evaluation {
+            condition,
+            returns: vec![-200.0],
+            mean_return: -200.0,
+        };
+        let speech = |condition| Event::Feedback {
+            condition: Some(condition),
+            source: FeedbackSource::Speech,
+            value: 1.0,
+            feedback_time: 0.0,
+            step: 0,
+            transcript: Some("good".into()),
+            credited_pairs: 10,
+        };
+        let discarded = Event::UtteranceDiscarded {
+            onset: 0.0,
+            end: 1.0,
+            reason: "no words".into(),
+        };
+        let contents = LogContents {
+            records: vec![
+                record(0, speech(Condition::NlpPauses)),
+                record(1, evaluation(Condition::NlpPauses)),
+                record(2, discarded.clone()),
+                record(3, discarded),
+                record(4, evaluation(Condition::Nlp)),
+                record(5, evaluation(Condition::DeepTamer)),
+            ],
+            torn_tail: None,
+            valid_len: 0,
+        };
+        assert_eq!(
+            contents.spoken_conditions_without_speech(),
+            [Condition::Nlp]
+        );
+        assert_eq!(contents.discarded_utterances(), 2);
+    }
 
     #[test]
     fn append_read_refuse_and_resume_after_a_torn_line() {

@@ -154,6 +154,8 @@ pub enum Screen<'a> {
     Questionnaire {
         /// The instrument.
         instrument: &'a Instrument,
+        /// The order to show its items in, as indices into `instrument.items`.
+        item_order: Vec<usize>,
         /// The condition just finished.
         condition: Option<Condition>,
         /// Why the last submission was refused, if it was.
@@ -282,11 +284,13 @@ fn restore_point(records: &[Record], stage: usize) -> Option<Restore> {
             Event::EnvStep {
                 observation,
                 action,
+                step,
                 ..
             } if in_stage => pending.push(RestoredInput::Step {
                 time: r.time,
                 observation: observation.clone(),
                 action: *action,
+                starts_episode: *step == 1,
             }),
             Event::Feedback {
                 value,
@@ -312,6 +316,33 @@ fn restore_point(records: &[Record], stage: usize) -> Option<Restore> {
         episodes,
         training_seconds,
     })
+}
+
+/// The order to show a form's items in, as indices into its items: the file's order, except
+/// that its pairwise comparisons are shuffled among their own places. NASA-TLX's procedure
+/// presents the 15 pairs in random order, so that no dimension is always judged first.
+/// The session seeds it from the protocol seed, the participant number and the stage, so
+/// each administration has its own order, the same after a resume, and the log records it.
+pub fn item_order(instrument: &Instrument, seed: u64) -> Vec<usize> {
+    use rand::SeedableRng;
+    use rand::seq::SliceRandom;
+    let mut order: Vec<usize> = (0..instrument.items.len()).collect();
+    let places: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&i| {
+            matches!(
+                instrument.items[i].scale,
+                tamer_questionnaires::ResponseScale::Pairwise { .. }
+            )
+        })
+        .collect();
+    let mut shuffled = places.clone();
+    shuffled.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+    for (place, item) in places.into_iter().zip(shuffled) {
+        order[place] = item;
+    }
+    order
 }
 
 /// Loads every form the session will show, by instrument id.
@@ -905,6 +936,7 @@ impl Session {
                     condition,
                 } => Screen::Questionnaire {
                     instrument: &self.instruments[instrument],
+                    item_order: self.item_order(&self.instruments[instrument]),
                     condition: *condition,
                     problems: self.problems.as_deref(),
                 },
@@ -1012,6 +1044,15 @@ impl Session {
         }
     }
 
+    /// The order this stage's form shows its items in: see [`item_order`].
+    fn item_order(&self, instrument: &Instrument) -> Vec<usize> {
+        let stage = u64::try_from(self.current).unwrap_or(u64::MAX);
+        let seed = self.protocol.seed
+            ^ u64::from(self.number).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ stage.rotate_left(32);
+        item_order(instrument, seed)
+    }
+
     fn on_answers(&mut self, now: f64, answers: Answers) -> Result<(), StudyError> {
         let Stage::Questionnaire {
             instrument,
@@ -1020,7 +1061,13 @@ impl Session {
         else {
             return self.ignore(now, "answers".into(), "not used on this screen");
         };
-        match self.instruments[&instrument].score(&answers) {
+        let form = &self.instruments[&instrument];
+        let item_order = self
+            .item_order(form)
+            .into_iter()
+            .map(|i| form.items[i].id.clone())
+            .collect();
+        match form.score(&answers) {
             Ok(scores) => {
                 self.log(
                     now,
@@ -1029,6 +1076,7 @@ impl Session {
                         condition,
                         answers,
                         scores,
+                        item_order,
                     },
                 )?;
                 self.complete_stage(now)

@@ -1,7 +1,7 @@
 //! The shipped protocols load, orders are balanced and reproducible, broken files name the field.
 use std::path::{Path, PathBuf};
-use tamer_learner::Condition;
-use tamer_study::{Protocol, StudyError, load_protocol_dir};
+use tamer_learner::{Condition, LearnerPresets};
+use tamer_study::{OrderPolicy, Protocol, StudyError, load_protocol_dir};
 
 fn protocols_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols")
@@ -29,7 +29,7 @@ fn every_shipped_protocol_loads() {
 }
 
 #[test]
-fn paper_protocols_follow_section_iv() {
+fn tuned_protocols_follow_section_iv_with_the_tuned_learners() {
     for (file, env) in [
         ("mountain_car.json", "mountain-car"),
         ("reach.json", "reach"),
@@ -45,17 +45,97 @@ fn paper_protocols_follow_section_iv() {
             ["nars", "teaching_experience", "mini_ipip", "demographics"]
         );
         assert_eq!(p.questionnaires.post_condition, ["sus", "nasa_tlx"]);
-        // No learner given: each condition trains its preset (paper: noise and target only for NLP).
+        assert_eq!(p.learner_presets, LearnerPresets::Tuned);
+        // No learner given: each condition trains its tuned preset (noise and target only
+        // for NLP, as in the paper).
         let env = p.domain.kind();
         for spec in &p.conditions {
-            assert_eq!(spec.learner_config(env), spec.condition.learner_preset(env));
+            assert_eq!(spec.learner, None);
+            assert_eq!(
+                p.learner_for(spec.condition),
+                spec.condition.learner_preset(env)
+            );
         }
         assert_eq!(
-            p.conditions[0].learner_config(env).noise.artificial_states,
+            p.learner_for(Condition::DeepTamer).noise.artificial_states,
             0
         );
-        assert!(p.conditions[3].learner_config(env).target.enabled);
+        assert!(p.learner_for(Condition::NlpPauses).target.enabled);
     }
+}
+
+#[test]
+fn paper_protocols_are_the_paper_as_written_and_cite_every_setting() {
+    let all = load_protocol_dir(protocols_dir().join("paper")).unwrap();
+    let ids: Vec<&str> = all.iter().map(|p| p.id.as_str()).collect();
+    assert_eq!(ids, ["paper-mountain-car", "paper-reach"]);
+    for p in &all {
+        assert_eq!(p.learner_presets, LearnerPresets::Paper);
+        let conditions: Vec<Condition> = p.conditions.iter().map(|c| c.condition).collect();
+        assert_eq!(conditions, Condition::ALL);
+        for condition in Condition::ALL {
+            let learner = p.learner_for(condition);
+            assert_eq!(learner, condition.paper_learner(), "{}: {condition}", p.id);
+            assert_eq!(learner.credit.steps, 10);
+            assert!(!learner.credit.fit_to_teacher);
+            assert_eq!(learner.exploration_epsilon, 0.0);
+            assert_eq!(learner.evaluation_average_tau, 0.0);
+            assert_eq!(learner.noise.c, 0.1);
+            assert_eq!(learner.target.enabled, condition.spoken());
+        }
+        assert!(matches!(p.order, OrderPolicy::SeededRandom { .. }));
+        assert_eq!(p.practice.iterations, 10);
+        assert_eq!(p.evaluation.runs, 20);
+        assert_eq!(p.questionnaires.post_condition, ["sus", "nasa_tlx"]);
+        assert_eq!(p.uncited_settings(), Vec::<String>::new(), "{}", p.id);
+        for (path, source) in &p.sources {
+            assert!(
+                source.starts_with("Section ") || source.starts_with("not in the paper"),
+                "{}: {path}: {source}",
+                p.id
+            );
+        }
+    }
+}
+
+#[test]
+fn a_partial_learner_is_merged_over_its_own_conditions_preset() {
+    let text = std::fs::read_to_string(protocols_dir().join("mountain_car.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["conditions"][0]["learner"] = serde_json::json!({"network": {"learning_rate": 0.001}});
+    let p = Protocol::from_json(&v.to_string(), &protocols_dir().join("edited.json")).unwrap();
+    let mut want = Condition::DeepTamer.learner_preset(p.domain.kind());
+    want.network.learning_rate = 0.001;
+    // Still a Deep TAMER learner: no artificial states, no target network, the tuned
+    // protocol's 10% random moves.
+    assert_eq!(p.learner_for(Condition::DeepTamer), want);
+    assert_eq!(want.noise.artificial_states, 0);
+    assert!(!want.target.enabled);
+    assert_eq!(want.exploration_epsilon, 0.1);
+}
+
+#[test]
+fn a_source_that_names_no_setting_is_refused() {
+    let (err, msg) = broken(|v| {
+        v["sources"] = serde_json::json!({"evaluation.run": "Section V"});
+    });
+    match err {
+        StudyError::InvalidProtocol { field, .. } => assert_eq!(field, "sources.evaluation.run"),
+        other => panic!("{other}"),
+    }
+    assert!(msg.contains("[*]"), "{msg}");
+    let text = std::fs::read_to_string(protocols_dir().join("mountain_car.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["sources"] = serde_json::json!({"evaluation.runs": "Section V", "conditions[*]": "IV"});
+    let p = Protocol::from_json(&v.to_string(), &protocols_dir().join("cited.json")).unwrap();
+    // The tuned file cites two sections; everything else is listed as uncited.
+    let uncited = p.uncited_settings();
+    assert!(uncited.contains(&"seed".to_owned()), "{uncited:?}");
+    assert!(
+        !uncited
+            .iter()
+            .any(|s| s.starts_with("conditions") || s == "evaluation.runs")
+    );
 }
 
 #[test]

@@ -242,6 +242,69 @@ fn answers_are_validated_and_scored_into_the_log() {
 }
 
 #[test]
+fn tlx_pairs_are_shown_in_a_seeded_order_per_participant_and_logged() {
+    let p = protocol(&["deep-tamer"], "fixed", &["nasa_tlx"], &[], 0.05);
+    let dir = tempfile::tempdir().unwrap();
+    let clock = VirtualClock::default();
+    let shown = |who: &str| -> Vec<String> {
+        let mut s = Session::start(p.clone(), dir.path(), who, &clock).unwrap();
+        step(&mut s, Input::Consent(true), &clock).unwrap();
+        let tamer_study::Screen::Questionnaire {
+            instrument,
+            item_order,
+            ..
+        } = s.view(&clock).screen
+        else {
+            panic!("not on the form")
+        };
+        item_order
+            .iter()
+            .map(|&i| instrument.items[i].id.clone())
+            .collect()
+    };
+    let first = shown("P01");
+    let second = shown("P02");
+    // The 6 rating scales keep their places; the 15 pairs are permuted among theirs.
+    assert_eq!(first.len(), 21);
+    assert_eq!(first[..6], second[..6]);
+    assert!(first[..6].iter().all(|id| !id.starts_with("pair_")));
+    assert!(first[6..].iter().all(|id| id.starts_with("pair_")));
+    let mut sorted = first[6..].to_vec();
+    sorted.sort();
+    sorted.dedup();
+    assert_eq!(sorted.len(), 15);
+    assert_ne!(first[6..], second[6..], "two participants, one pair order");
+    // The same participant sees the same order again after a resume.
+    let s = Session::resume(p.clone(), dir.path(), "P01", &clock, false).unwrap();
+    let tamer_study::Screen::Questionnaire {
+        instrument,
+        item_order,
+        ..
+    } = s.view(&clock).screen
+    else {
+        panic!("not on the form")
+    };
+    let again: Vec<String> = item_order
+        .iter()
+        .map(|&i| instrument.items[i].id.clone())
+        .collect();
+    assert_eq!(again, first);
+    // Submitting logs the order shown.
+    let mut s = s;
+    let text = std::fs::read_to_string(protocols_dir().join("scripts/mountain_car_headless.json"))
+        .unwrap();
+    let script: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let answers: tamer_questionnaires::Answers =
+        serde_json::from_value(script["answers"]["nasa_tlx"].clone()).unwrap();
+    step(&mut s, Input::Answers(answers), &clock).unwrap();
+    let logged = records(&s).into_iter().find_map(|r| match r.event {
+        Event::Questionnaire { item_order, .. } => Some(item_order),
+        _ => None,
+    });
+    assert_eq!(logged.unwrap(), first);
+}
+
+#[test]
 fn a_used_participant_id_is_refused_and_resume_continues() {
     let p = protocol(&["deep-tamer"], "fixed", &["sus"], &[], 0.05);
     let dir = tempfile::tempdir().unwrap();

@@ -194,6 +194,8 @@ pub enum RestoredInput {
         observation: Vec<f64>,
         /// The action taken.
         action: usize,
+        /// Whether it was its episode's first step (the learner's credit history restarts).
+        starts_episode: bool,
     },
     /// A feedback event, at its logged times.
     Feedback(FeedbackEvent),
@@ -335,8 +337,12 @@ impl TrainingLoop {
                     time,
                     observation,
                     action,
+                    starts_episode,
                 } => {
                     let t = seconds(self.block_time(*time));
+                    if *starts_episode {
+                        self.learner.start_episode();
+                    }
                     if let Some(log) = self.practice.as_mut() {
                         log.record_step(t, observation, *action);
                     }
@@ -550,6 +556,9 @@ impl TrainingLoop {
     /// One agent step shown at block time `at`.
     fn env_step(&mut self, at: Micros) -> Result<(), TrainingError> {
         let obs = self.env.observation();
+        if self.env.elapsed_steps() == 0 {
+            self.learner.start_episode();
+        }
         let action = self.learner.act(obs.as_slice())?;
         self.learner
             .record_step(obs.as_slice(), action, seconds(at))?;
