@@ -122,6 +122,35 @@ fn score_prints_one_json_object_per_text_with_the_right_signs() {
 }
 
 #[test]
+fn empty_and_emoji_only_texts_get_no_score_and_say_why() {
+    installed_models();
+    let output = tamer_lab()
+        .args(["score", "--json", "", "   ", "👎", "🙂👍", "good 👍"])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(output.stdout)
+        .unwrap()
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 5);
+    for line in &lines[..4] {
+        assert!(line["score"].is_null(), "{line}");
+        assert!(
+            line["reason"].as_str().unwrap().contains("no word"),
+            "{line}"
+        );
+    }
+    // A known word beside an emoji is scored on the word.
+    assert!(lines[4]["score"].as_f64().unwrap() > 0.0, "{}", lines[4]);
+}
+
+#[test]
 fn the_shipped_head_correlates_with_held_out_human_ratings() {
     // The first 100 held-out sentences of each rated set, under the subsample and split the
     // head records, so none of them was trained on.

@@ -25,6 +25,12 @@ pub struct Args {
     /// Models directory (default: $TAMER_LAB_MODELS_DIR, else the user cache dir).
     #[arg(long)]
     models_dir: Option<PathBuf>,
+    /// The encoder checkpoint to train on (default: the installed one, <models dir>/encoder).
+    /// For the paper's DistilBERT, put its checkpoint in <models dir>/sentiment and write
+    /// the head there too (--out <models dir>/sentiment/head.json): every command then
+    /// scores with it.
+    #[arg(long)]
+    encoder_dir: Option<PathBuf>,
     /// The project's labelled teacher phrases (text<TAB>label).
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/sentiment/teacher_phrases.tsv"))]
     phrases: PathBuf,
@@ -89,7 +95,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         has_teacher || args.no_calibration,
         "calibration is fitted on the teacher phrases: add teacher to --sets or pass --no-calibration"
     );
-    let mut encoder = Encoder::load(&models.encoder_dir())?;
+    let encoder_dir = args
+        .encoder_dir
+        .clone()
+        .unwrap_or_else(|| models.encoder_dir());
+    let mut encoder = Encoder::load(&encoder_dir)?;
     encoder.set_threads(args.threads)?;
 
     let config = TrainConfig {

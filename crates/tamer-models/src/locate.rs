@@ -49,6 +49,15 @@ impl ModelsDir {
         self.root.join("encoder")
     }
 
+    /// A lab's own sentiment model, used instead of the installed encoder and the shipped
+    /// head when it holds a `head.json`: a checkpoint (`config.json`, `model.safetensors`,
+    /// `tokenizer.json`; BERT, MiniLM or DistilBERT, such as the paper's) and the head
+    /// `tamer-lab models train-sentiment --encoder-dir` trained on it. `models install`
+    /// leaves this folder alone.
+    pub fn lab_sentiment_dir(&self) -> PathBuf {
+        self.root.join("sentiment")
+    }
+
     /// The human-rated sentence files (`*_GroundTruth.txt`) the sentiment head trains on.
     pub fn ratings_dir(&self) -> PathBuf {
         self.root.join("ratings")

@@ -218,6 +218,26 @@ impl Encoder {
         Ok(rows.pop().expect("one row per sentence"))
     }
 
+    /// How many of the text's tokens the vocabulary knows: neither special tokens nor the
+    /// unknown token (`[UNK]`, what emoji and most symbols become). A text with none has
+    /// nothing the model can read, and its score would be the head's bias, not a verdict.
+    pub fn known_tokens(&self, text: &str) -> Result<usize> {
+        let encoding = self
+            .tokenizer
+            .encode(text, true)
+            .map_err(|e| SentimentError::Tokenize {
+                text: text.to_owned(),
+                reason: e.to_string(),
+            })?;
+        let unknown = self.tokenizer.token_to_id("[UNK]");
+        Ok(encoding
+            .get_ids()
+            .iter()
+            .zip(encoding.get_special_tokens_mask())
+            .filter(|&(&id, &special)| special == 0 && Some(id) != unknown)
+            .count())
+    }
+
     /// Embeds sentences together, padding them to the longest; padded positions are masked
     /// out of attention and pooling, so each row equals that sentence's [`Encoder::embed`].
     pub fn embed_batch(&self, texts: &[&str], pooling: Pooling) -> Result<Vec<Vec<f32>>> {

@@ -4,7 +4,7 @@ use std::path::Path;
 use tamer_models::ModelsDir;
 
 use crate::encoder::Encoder;
-use crate::error::Result;
+use crate::error::{Result, SentimentError};
 use crate::head::SentimentHead;
 
 /// Scores teacher feedback on [-2, 2] (very negative .. very positive, the paper's scale).
@@ -33,8 +33,23 @@ impl SentimentScorer {
         Ok(Self { encoder, head })
     }
 
-    /// The installed encoder with the head shipped in `assets/sentiment/head.json`.
+    /// The lab's own model in [`ModelsDir::lab_sentiment_dir`] when that folder has a
+    /// `head.json`; otherwise the installed encoder, checked against the manifest, with the
+    /// head shipped in `assets/sentiment/head.json`.
     pub fn installed(models: &ModelsDir) -> Result<Self> {
+        let own = models.lab_sentiment_dir();
+        let own_head = own.join("head.json");
+        if own_head.is_file() {
+            return Self::load(&own, &own_head);
+        }
+        for file in ["config.json", "model.safetensors", "tokenizer.json"] {
+            tamer_models::manifest::check_file(models, &models.encoder_dir().join(file)).map_err(
+                |d| SentimentError::ModelCorrupt {
+                    path: d.path,
+                    reason: d.reason,
+                },
+            )?;
+        }
         Self::with_head(
             &models.encoder_dir(),
             SentimentHead::bundled()?,
@@ -51,6 +66,12 @@ impl SentimentScorer {
     pub fn score(&self, text: &str) -> Result<f64> {
         let pooled = self.encoder.embed(text, self.head.pooling)?;
         Ok(self.head.score(&pooled))
+    }
+
+    /// Whether the text has any word the model can read ([`Encoder::known_tokens`]): an
+    /// empty text, or one of emoji or symbols only, gives no verdict.
+    pub fn has_words(&self, text: &str) -> Result<bool> {
+        Ok(self.encoder.known_tokens(text)? > 0)
     }
 
     /// Feedback values of several utterances in one encoder call.

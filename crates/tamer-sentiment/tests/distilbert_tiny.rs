@@ -7,8 +7,10 @@ use std::path::Path;
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use tamer_models::ModelsDir;
+use tamer_sentiment::data::{LabelledSet, Sentence, TEACHER_SET};
 use tamer_sentiment::head::{Calibration, HEAD_FORMAT, TrainingRecord};
-use tamer_sentiment::{Encoder, Pooling, SentimentHead, SentimentScorer};
+use tamer_sentiment::{Encoder, Pooling, SentimentHead, SentimentScorer, TrainConfig, train};
 
 const DIM: usize = 8;
 const HIDDEN: usize = 16;
@@ -298,6 +300,104 @@ fn scorer_applies_the_head_and_refuses_one_for_another_encoder() {
         error.contains("was trained for encoder distilbert"),
         "{error}"
     );
+}
+
+/// Sentences over the tiny vocabulary, labelled by their positive minus negative words.
+fn labelled(name: &str, phrases: &[&str]) -> LabelledSet {
+    let sentences = phrases
+        .iter()
+        .map(|text| {
+            let words: Vec<&str> = text.split_whitespace().collect();
+            let positive = words
+                .iter()
+                .filter(|w| ["good", "perfect"].contains(w))
+                .count();
+            let negative = words.iter().filter(|w| ["no", "wrong"].contains(w)).count();
+            Sentence {
+                text: (*text).to_owned(),
+                label: (positive as f64 - negative as f64).clamp(-2.0, 2.0),
+            }
+        })
+        .collect();
+    LabelledSet {
+        name: name.to_owned(),
+        sentences,
+    }
+}
+
+#[test]
+fn a_head_trained_on_a_distilbert_checkpoint_is_what_every_command_scores_with() {
+    // The layout a lab with the paper's DistilBERT uses: checkpoint and head in
+    // <models>/sentiment, no installed encoder at all.
+    let models = tempfile::tempdir().unwrap();
+    let dir = ModelsDir::at(models.path());
+    let own = dir.lab_sentiment_dir();
+    std::fs::create_dir_all(&own).unwrap();
+    write_checkpoint(&own, 5, false);
+    let encoder = Encoder::load(&own).unwrap();
+    let words = ["good", "job", "no", "wrong", "way", "perfect", "!", ","];
+    let phrases: Vec<String> = (0..words.len())
+        .flat_map(|i| (0..words.len()).map(move |j| format!("{} {}", words[i], words[j])))
+        .collect();
+    let phrases: Vec<&str> = phrases.iter().map(String::as_str).collect();
+    let sets = [
+        labelled("rated", &phrases),
+        labelled(TEACHER_SET, &phrases[..24]),
+    ];
+    let config = TrainConfig {
+        lambdas: vec![1e-3, 1e-1],
+        progress: false,
+        command: "test".into(),
+        ..TrainConfig::default()
+    };
+    let head = train(&encoder, &sets, &config).unwrap();
+    assert_eq!(&head.encoder, encoder.identity());
+    assert_eq!(
+        head.pooling,
+        Pooling::Cls,
+        "DistilBERT pools its [CLS] token"
+    );
+    assert!(config.lambdas.contains(&head.training.ridge_lambda));
+    let measured: Vec<&str> = head
+        .training
+        .evaluation
+        .iter()
+        .map(|m| m.set.as_str())
+        .collect();
+    assert!(
+        measured.contains(&"rated") && measured.contains(&TEACHER_SET),
+        "{measured:?}"
+    );
+    // Ridge with an unpenalised bias never fits its weighted training rows worse than
+    // their weighted mean: the encoder's vectors carry the labels through the head.
+    let mut rows = Vec::new();
+    for set in &sets {
+        let weight = if set.name == TEACHER_SET {
+            config.teacher_weight
+        } else {
+            1.0
+        };
+        let split =
+            tamer_sentiment::data::split(set.sentences.len(), config.test_fraction, config.seed);
+        for &i in &split.train {
+            let sentence = &set.sentences[i];
+            let raw = head.raw(&encoder.embed(&sentence.text, Pooling::Cls).unwrap());
+            rows.push((weight, sentence.label, raw));
+        }
+    }
+    let total: f64 = rows.iter().map(|r| r.0).sum();
+    let mean = rows.iter().map(|r| r.0 * r.1).sum::<f64>() / total;
+    let fitted: f64 = rows.iter().map(|(w, y, raw)| w * (raw - y).powi(2)).sum();
+    let flat: f64 = rows.iter().map(|(w, y, _)| w * (mean - y).powi(2)).sum();
+    assert!(fitted < flat, "fitted {fitted} vs mean {flat}");
+
+    head.write(&own.join("head.json")).unwrap();
+    let scorer = SentimentScorer::installed(&dir).unwrap();
+    for text in ["good job", "no , wrong way", "perfect !"] {
+        let want = head.score(&encoder.embed(text, Pooling::Cls).unwrap());
+        let got = scorer.score(text).unwrap();
+        assert!((got - want).abs() < 1e-6, "{text}: {got} vs {want}");
+    }
 }
 
 #[test]

@@ -94,7 +94,7 @@ impl SpeechPipeline {
         let transcript = self.transcriber.transcribe(samples)?;
         let transcribed = Instant::now();
         let words = spoken_words(&transcript.text);
-        if words.is_empty() {
+        if words.is_empty() || !self.scorer.has_words(&words)? {
             return Ok(None);
         }
         let score = self.scorer.score(&words)?;
