@@ -248,6 +248,47 @@ fn a_missing_or_corrupt_model_says_to_run_the_install() {
 }
 
 #[test]
+fn weights_damaged_in_place_are_refused_by_their_sha256_before_any_session() {
+    let installed = models();
+    let dir = tempfile::tempdir().unwrap();
+    let copy = ModelsDir::at(dir.path());
+    std::fs::copy(installed.manifest(), copy.manifest()).unwrap();
+    let path = copy.whisper_ggml();
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    let real = std::fs::read(installed.whisper_ggml()).unwrap();
+    // 4 KiB flipped mid-file: the size is right and whisper.cpp would load it.
+    let mut damaged = real.clone();
+    let middle = damaged.len() / 2;
+    for byte in &mut damaged[middle..middle + 4096] {
+        *byte ^= 0xFF;
+    }
+    std::fs::write(&path, &damaged).unwrap();
+    let transcribe = || {
+        tamer_lab(&[
+            "transcribe",
+            "--models-dir",
+            dir.path().to_str().unwrap(),
+            "assets/audio/good_job.wav",
+        ])
+    };
+    let output = transcribe();
+    assert!(!output.status.success());
+    let message = stderr(&output);
+    assert!(
+        message.contains("is damaged") && message.contains("sha256"),
+        "{message}"
+    );
+    assert!(message.contains(path.to_str().unwrap()), "{message}");
+    assert_eq!(message.matches(INSTALL_HINT).count(), 1, "{message}");
+    // Intact again: accepted, and remembered by size and modification time.
+    std::fs::write(&path, &real).unwrap();
+    let output = transcribe();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let cache = std::fs::read_to_string(dir.path().join("cache/verified.json")).unwrap();
+    assert!(cache.contains("whisper/ggml-tiny.en.bin"), "{cache}");
+}
+
+#[test]
 fn install_without_pip_names_the_missing_tool() {
     let dir = tempfile::tempdir().unwrap();
     let output = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))

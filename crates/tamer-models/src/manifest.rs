@@ -110,6 +110,108 @@ impl Manifest {
     }
 }
 
+/// What [`check_file`] last found a file to be: its size and modification time when its
+/// sha256 was computed. Kept in `<models dir>/cache/verified.json`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+struct VerifiedFile {
+    bytes: u64,
+    modified_ns: u128,
+    sha256: String,
+}
+
+fn verified_cache_path(dir: &ModelsDir) -> std::path::PathBuf {
+    dir.root().join("cache").join("verified.json")
+}
+
+fn modified_ns(meta: &std::fs::Metadata) -> u128 {
+    meta.modified()
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_nanos())
+}
+
+/// An installed file that does not match the manifest.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DamagedFile {
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// What differs, e.g. its sha256 from the manifest's.
+    pub reason: String,
+}
+
+/// Checks one installed file (a path inside the models dir) against the manifest's size
+/// and sha256.
+///
+/// A model that loads can still be damaged (a flipped block of Whisper's weights loads and
+/// transcribes nothing), so sessions check before they start. Hashing Whisper takes a
+/// noticeable moment, so a file whose size and modification time are those it had when it
+/// last hashed correctly is taken as checked (`cache/verified.json`); any write to the
+/// file changes its modification time and makes it hashed again. A file the manifest does
+/// not list, or a models dir without a manifest (put together by hand), is not checked; a
+/// missing file is left to the loader, which says so.
+pub fn check_file(dir: &ModelsDir, path: &Path) -> Result<(), DamagedFile> {
+    let Ok(inside) = path.strip_prefix(dir.root()) else {
+        return Ok(());
+    };
+    let relative = inside
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy())
+        .collect::<Vec<_>>()
+        .join("/");
+    let Ok(manifest) = Manifest::read(dir) else {
+        return Ok(());
+    };
+    let Some(entry) = manifest.files.get(&relative) else {
+        return Ok(());
+    };
+    let Ok(meta) = std::fs::metadata(path) else {
+        return Ok(());
+    };
+    let damaged = |reason: String| DamagedFile {
+        path: path.to_path_buf(),
+        reason,
+    };
+    if meta.len() != entry.bytes {
+        return Err(damaged(format!(
+            "{} bytes, the manifest says {}",
+            meta.len(),
+            entry.bytes
+        )));
+    }
+    let cache_path = verified_cache_path(dir);
+    let mut cache: BTreeMap<String, VerifiedFile> = std::fs::read_to_string(&cache_path)
+        .ok()
+        .and_then(|text| serde_json::from_str(&text).ok())
+        .unwrap_or_default();
+    let now = VerifiedFile {
+        bytes: meta.len(),
+        modified_ns: modified_ns(&meta),
+        sha256: entry.sha256.clone(),
+    };
+    if cache.get(&relative) == Some(&now) {
+        return Ok(());
+    }
+    let found = sha256_file(path).map_err(|e| damaged(format!("{e:#}")))?;
+    if found != entry.sha256 {
+        return Err(damaged(format!(
+            "its sha256 is {found}, the manifest says {}",
+            entry.sha256
+        )));
+    }
+    cache.insert(relative, now);
+    // The cache only saves time: a models dir that cannot be written to is still checked.
+    if let Some(parent) = cache_path.parent()
+        && std::fs::create_dir_all(parent).is_ok()
+        && let Ok(text) = serde_json::to_string_pretty(&cache)
+    {
+        let partial = cache_path.with_extension("json.partial");
+        if std::fs::write(&partial, text + "\n").is_ok() {
+            let _ = std::fs::rename(&partial, &cache_path);
+        }
+    }
+    Ok(())
+}
+
 /// Checks every file in the models dir's manifest (size first, then sha256).
 pub fn verify(dir: &ModelsDir) -> anyhow::Result<Verification> {
     let manifest = Manifest::read(dir)?;

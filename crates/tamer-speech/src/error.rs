@@ -12,6 +12,14 @@ pub enum SpeechError {
         /// Where it was looked for.
         path: PathBuf,
     },
+    /// The model file differs from what `models install` recorded in the manifest.
+    #[error("the Whisper model {} is damaged ({reason}): {INSTALL_HINT}", path.display())]
+    ModelDamaged {
+        /// The model file.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
     /// whisper.cpp refused the model file.
     #[error(
         "whisper.cpp could not load {}: the file is damaged or not a whisper.cpp model ({reason}); \

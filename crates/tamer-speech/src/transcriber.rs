@@ -230,22 +230,16 @@ unsafe extern "C" fn past_deadline(user_data: *mut c_void) -> bool {
 }
 
 impl Transcriber {
-    /// Loads the installed tiny.en model from the models dir.
+    /// Loads the installed tiny.en model from the models dir, after checking it against the
+    /// manifest's sha256 ([`tamer_models::manifest::check_file`]).
     pub fn installed(models: &ModelsDir, config: TranscriberConfig) -> Result<Self, SpeechError> {
         let path = models.whisper_ggml();
-        if path.exists()
-            && let Ok(manifest) = tamer_models::manifest::Manifest::read(models)
-            && let Some(entry) = manifest.files.get("whisper/ggml-tiny.en.bin")
-        {
-            let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-            if size != entry.bytes {
-                return Err(SpeechError::ModelLoad {
-                    path,
-                    reason: format!("{size} bytes, the manifest says {}", entry.bytes),
-                    log: String::new(),
-                });
+        tamer_models::manifest::check_file(models, &path).map_err(|d| {
+            SpeechError::ModelDamaged {
+                path: d.path,
+                reason: d.reason,
             }
-        }
+        })?;
         Self::load(&path, config)
     }
 
