@@ -1,6 +1,7 @@
 //! The paper's replication end to end on a small design: simulated participants through
 //! `study_protocols/paper/mountain_car.json` (shortened), `study export`, then `analyze`
-//! with the paper's covariates. The report has the paper's F(3, 3(n - 1)) for each outcome.
+//! with the paper's covariates. The report has the paper's F(3, 3(n - 1)) for each outcome,
+//! in the order of the paper's Fig. 2.
 mod study_common;
 use study_common::*;
 
@@ -67,11 +68,23 @@ fn a_pilot_of_the_paper_protocol_is_analysed_with_the_papers_model_and_dfs() {
         ["nars_total", "age", "race", "gender", "education"]
     );
     let outcomes = json["outcomes"].as_array().unwrap();
-    assert_eq!(outcomes.len(), 3, "{json:#}");
+    let names: Vec<&str> = outcomes
+        .iter()
+        .map(|o| o["outcome"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["sus", "tlx_raw", "agent_score"], "Fig. 2's order");
     for outcome in outcomes {
-        let anova = outcome["model"]["anova"]
-            .as_array()
-            .unwrap_or_else(|| panic!("{}: no model: {}", outcome["outcome"], outcome["error"]));
+        let name = outcome["outcome"].as_str().unwrap();
+        let Some(anova) = outcome["model"]["anova"].as_array() else {
+            // 30-step episodes never reach the goal: every agent scores -30, and the report
+            // says so instead of testing. The full-length pilot in the README has scores.
+            let error = outcome["error"].as_str().unwrap_or_default();
+            assert!(
+                name == "agent_score" && error.contains("-30 in all 32 rows"),
+                "{name}: no model: {error}"
+            );
+            continue;
+        };
         let condition = anova
             .iter()
             .find(|row| row["term"] == "condition")
@@ -80,8 +93,7 @@ fn a_pilot_of_the_paper_protocol_is_analysed_with_the_papers_model_and_dfs() {
         let den = condition["den_df"].as_f64().unwrap();
         assert!(
             (den - 3.0 * (participants as f64 - 1.0)).abs() < 1e-6,
-            "{}: F(3, {den})",
-            outcome["outcome"]
+            "{name}: F(3, {den})"
         );
     }
 }

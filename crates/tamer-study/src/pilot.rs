@@ -6,9 +6,12 @@
 //! `k`, the novice for even `k`, so a pilot mixes both), and every form is filled in with
 //! answers drawn at random from each item's own scale, seeded by the protocol seed and `k`.
 //! A choice item takes one of its first two choices, so that the covariates of a dozen
-//! participants (gender, race, education) stay estimable beside one another. The answers
-//! carry no effect of the condition: a pilot tests the pipeline and shows the analysis's
-//! degrees of freedom, not the study's result.
+//! participants (gender, race, education) stay estimable beside one another. A person
+//! answers a post-condition form much as they answered it last time: each participant has
+//! one set of answers, and after each condition a share ([`REDRAWN_SHARE`]) of its items is
+//! drawn afresh, so that the participant's random intercept is there to be estimated. The
+//! answers carry no effect of the condition: a pilot tests the pipeline and shows the
+//! analysis's degrees of freedom, not the study's result.
 
 use crate::headless::{Script, ScriptError, TeacherScorer};
 use crate::protocol::Protocol;
@@ -22,6 +25,10 @@ use tamer_questionnaires::{Instrument, ResponseScale};
 /// Widest span a number item's random answer is drawn from, from its minimum (an age item
 /// of 18-120 gives 18-68).
 const NUMBER_SPAN: f64 = 50.0;
+
+/// Share of a post-condition form's items a pilot participant answers afresh after each
+/// condition; the others keep their usual answer.
+pub const REDRAWN_SHARE: f64 = 0.3;
 
 /// The simulated person of pilot participant `number`.
 pub fn pilot_person(number: u32) -> &'static str {
@@ -75,14 +82,24 @@ pub fn pilot_script(
             random_answers(&protocol.instrument(id)?, &mut rng).into(),
         );
     }
+    let mut usual = Vec::new();
+    for id in &protocol.questionnaires.post_condition {
+        let instrument = protocol.instrument(id)?;
+        let answers = random_answers(&instrument, &mut rng);
+        usual.push((id, instrument, answers));
+    }
     let mut after = Map::new();
     for spec in &protocol.conditions {
         let mut forms = Map::new();
-        for id in &protocol.questionnaires.post_condition {
-            forms.insert(
-                id.clone(),
-                random_answers(&protocol.instrument(id)?, &mut rng).into(),
-            );
+        for (id, instrument, answers) in &usual {
+            let fresh = random_answers(instrument, &mut rng);
+            let mut form = answers.clone();
+            for (item, answer) in fresh {
+                if rng.random_bool(REDRAWN_SHARE) {
+                    form.insert(item, answer);
+                }
+            }
+            forms.insert((*id).clone(), form.into());
         }
         after.insert(spec.condition.id().to_owned(), forms.into());
     }
