@@ -1,6 +1,8 @@
 //! End-to-end tests of `tamer-lab analyze`: the study report from an export directory
-//! (its numbers checked against R's lmerTest via the committed fixtures), the `--csv`
-//! mode with `--json`, and the messages for bad input.
+//! (its numbers checked against R's lmerTest via the committed fixtures), the report of
+//! both domains with `domain * condition`, the `--csv` mode with `--json` (an interaction
+//! model's F tests, sums of squares, partial eta squared and R squared against R's), and
+//! the messages for bad input.
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -138,6 +140,12 @@ fn study_report_reproduces_lmertest_and_writes_every_figure() {
         "{}",
         stdout(&run)
     );
+    // The paper's race is a default covariate; this export has none, and says so.
+    assert!(
+        stdout(&run).contains("left out, no values in the export: race"),
+        "{}",
+        stdout(&run)
+    );
 
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
@@ -263,6 +271,115 @@ fn csv_mode_prints_lmertest_numbers_as_json() {
             close(key, number(&got[key]), want[col(&h, wkey)].parse().unwrap());
         }
     }
+}
+
+#[test]
+fn csv_mode_fits_interactions_as_r_does() {
+    let csv = fixtures().join("data_domains.csv");
+    let run = tamer_lab(&[
+        "analyze",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--response",
+        "sus",
+        "--fixed",
+        "domain,condition,nars_total,age,race,gender,education,domain:condition",
+        "--pairwise",
+        "condition",
+        "--json",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let json: serde_json::Value = serde_json::from_str(&stdout(&run)).unwrap();
+    let (h, want) = read_csv(&fixtures().join("domains_interaction_anova.csv"));
+    let (he, effects) = read_csv(&fixtures().join("domains_interaction_effect_sizes.csv"));
+    let anova = json["anova"].as_array().unwrap();
+    assert_eq!(anova.len(), 8);
+    assert_eq!(anova[7]["term"], "domain:condition");
+    for ((got, want), effect) in anova.iter().zip(&want).zip(&effects) {
+        assert_eq!(got["term"], want[col(&h, "term")].as_str());
+        for key in ["f", "num_df", "den_df", "p"] {
+            close(key, number(&got[key]), want[col(&h, key)].parse().unwrap());
+        }
+        for key in ["sum_sq", "mean_sq", "eta2_partial"] {
+            close(
+                key,
+                number(&got[key]),
+                effect[col(&he, key)].parse().unwrap(),
+            );
+        }
+    }
+    let (h, want) = read_csv(&fixtures().join("domains_interaction_r2.csv"));
+    close(
+        "R2m",
+        number(&json["r_squared"]["marginal"]),
+        want[0][col(&h, "r2_marginal")].parse().unwrap(),
+    );
+    close(
+        "R2c",
+        number(&json["r_squared"]["conditional"]),
+        want[0][col(&h, "r2_conditional")].parse().unwrap(),
+    );
+    let (h, want) = read_csv(&fixtures().join("domains_interaction_pairwise.csv"));
+    for (got, want) in json["contrasts"].as_array().unwrap().iter().zip(&want) {
+        assert_eq!(got["contrast"], want[col(&h, "contrast")].as_str());
+        close(
+            "estimate",
+            number(&got["estimate"]),
+            want[col(&h, "estimate")].parse().unwrap(),
+        );
+        close(
+            "holm",
+            number(&got["p_adjusted"]),
+            want[col(&h, "p_holm")].parse().unwrap(),
+        );
+    }
+    assert!(
+        json["contrast_method"]
+            .as_str()
+            .unwrap()
+            .contains("averaged with equal weights over the levels of `domain`"),
+        "{}",
+        json["contrast_method"]
+    );
+}
+
+#[test]
+fn study_report_of_both_domains_tests_the_interaction() {
+    let data = scratch("domains-data");
+    let out = scratch("domains-report");
+    std::fs::copy(
+        fixtures().join("data_domains.csv"),
+        data.join("outcomes.csv"),
+    )
+    .unwrap();
+    let run = tamer_lab(&[
+        "analyze",
+        data.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let text = stdout(&run);
+    assert!(
+        text.contains(
+            "mountain_car+reach / sus: condition F(3, 66.00) = 10.744, p = 7.72e-6, partial \
+             eta^2 = 0.328; domain:condition F(3, 66.00) = 1.752, p = 0.1650"
+        ),
+        "{text}"
+    );
+    assert!(
+        text.contains("R^2 marginal 0.361, conditional 0.635"),
+        "{text}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["combined"].as_array().unwrap().len(), 3);
+    assert_eq!(
+        report["covariates"],
+        serde_json::json!(["nars_total", "age", "race", "gender", "education"])
+    );
+    let _ = std::fs::remove_dir_all(&data);
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

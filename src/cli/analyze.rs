@@ -24,7 +24,8 @@ pub struct AnalyzeArgs {
     #[arg(long, requires = "data_dir")]
     out: Option<PathBuf>,
     /// Covariates beside condition in the study report (comma separated; "" for none).
-    /// Default: the paper's (nars_total, age, gender, education) that the export has values for.
+    /// Default: the paper's (nars_total, age, race, gender, education) that the export
+    /// has values for; text columns such as race are factors.
     #[arg(long, value_delimiter = ',')]
     covariates: Option<Vec<String>>,
     /// Only these domains of the study export (comma separated; default: each one).
@@ -37,7 +38,8 @@ pub struct AnalyzeArgs {
     /// The response column (with --csv).
     #[arg(long, requires = "csv")]
     response: Option<String>,
-    /// Fixed-effect columns, comma separated (with --csv); text columns become factors.
+    /// Fixed-effect columns, comma separated (with --csv); text columns become factors;
+    /// `a:b` is the interaction of main effects a and b (R's `a * b` is `a,b,a:b`).
     #[arg(long, value_delimiter = ',', requires = "csv")]
     fixed: Vec<String>,
     /// The grouping column that gets a random intercept (with --csv).
@@ -133,20 +135,32 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<()> {
             report.covariates_left_out.join(", ")
         );
     }
-    for outcome in &report.outcomes {
+    for outcome in report.outcomes.iter().chain(&report.combined) {
         match (&outcome.model, &outcome.error) {
             (Some(model), _) => {
-                if let Some(row) = model.anova.iter().find(|r| r.term == "condition") {
-                    println!(
-                        "{} / {}: condition F({}, {:.2}) = {:.3}, p = {}",
-                        outcome.domain,
-                        outcome.outcome,
-                        row.test.num_df,
-                        row.test.den_df,
-                        row.test.f,
-                        tamer_analysis::p_text(row.test.p)
-                    );
-                }
+                let tests: Vec<String> = ["condition", "domain:condition"]
+                    .iter()
+                    .filter_map(|term| model.anova.iter().find(|r| r.term == *term))
+                    .map(|row| {
+                        format!(
+                            "{} F({}, {:.2}) = {:.3}, p = {}, partial eta^2 = {:.3}",
+                            row.term,
+                            row.test.num_df,
+                            row.test.den_df,
+                            row.test.f,
+                            tamer_analysis::p_text(row.test.p),
+                            row.eta2_partial
+                        )
+                    })
+                    .collect();
+                println!(
+                    "{} / {}: {}; R^2 marginal {:.3}, conditional {:.3}",
+                    outcome.domain,
+                    outcome.outcome,
+                    tests.join("; "),
+                    model.r_squared.marginal,
+                    model.r_squared.conditional
+                );
                 for warning in &model.warnings {
                     eprintln!(
                         "warning: {} / {}: {warning}",
@@ -162,6 +176,14 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<()> {
             }
             (None, None) => {}
         }
+    }
+    for curves in &report.learning_curves {
+        println!(
+            "{}: learning curves of {} condition(s) in {}",
+            curves.domain,
+            curves.curves.len(),
+            curves.figures.join(", ")
+        );
     }
     println!("report: {}", out.join("report.html").display());
     Ok(())

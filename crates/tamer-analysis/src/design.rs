@@ -74,7 +74,7 @@ pub struct Design {
     pub x: DMatrix<f64>,
     /// Names of the columns of `X`, in R's style (`(Intercept)`, `conditionB`, `age`).
     pub coef_names: Vec<String>,
-    /// The fixed terms in formula order.
+    /// The fixed terms in R's order: main effects in formula order, then interactions.
     pub terms: Vec<Term>,
     /// Group index (into `group_levels`) of each row.
     pub group: Vec<usize>,
