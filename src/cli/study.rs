@@ -272,11 +272,15 @@ fn pilot(args: PilotArgs) -> anyhow::Result<()> {
         });
         let label = format!("{participant} ({}) ", pilot_person(number));
         let summary = drive(&mut session, &mut clock, &script, speech.as_mut(), &label)?;
+        let scored = read_log(session.log_path())?
+            .records
+            .iter()
+            .filter(|r| matches!(r.event, Event::UtteranceScored { .. }))
+            .count();
         println!(
-            "{participant} ({}): {} key presses, {} utterances scored, log {}",
+            "{participant} ({}): {} key presses, {scored} utterances scored, log {}",
             pilot_person(number),
             summary.keys,
-            summary.utterances.len(),
             session.log_path().display()
         );
     }
