@@ -222,13 +222,7 @@ impl Encoder {
     /// unknown token (`[UNK]`, what emoji and most symbols become). A text with none has
     /// nothing the model can read, and its score would be the head's bias, not a verdict.
     pub fn known_tokens(&self, text: &str) -> Result<usize> {
-        let encoding = self
-            .tokenizer
-            .encode(text, true)
-            .map_err(|e| SentimentError::Tokenize {
-                text: text.to_owned(),
-                reason: e.to_string(),
-            })?;
+        let encoding = self.encode(text)?;
         let unknown = self.tokenizer.token_to_id("[UNK]");
         Ok(encoding
             .get_ids()
@@ -250,14 +244,7 @@ impl Encoder {
     fn embed_batch_here(&self, texts: &[&str], pooling: Pooling) -> Result<Vec<Vec<f32>>> {
         let mut token_rows = Vec::with_capacity(texts.len());
         for text in texts {
-            let encoding =
-                self.tokenizer
-                    .encode(*text, true)
-                    .map_err(|e| SentimentError::Tokenize {
-                        text: (*text).to_owned(),
-                        reason: e.to_string(),
-                    })?;
-            token_rows.push(encoding.get_ids().to_vec());
+            token_rows.push(self.encode(text)?.get_ids().to_vec());
         }
         let batch = texts.len();
         let width = token_rows.iter().map(Vec::len).max().unwrap_or(0).max(1);
@@ -292,15 +279,19 @@ impl Encoder {
         Ok(pooled.to_vec2::<f32>()?)
     }
 
-    /// Number of tokens a text becomes (special tokens included), for batching by length.
-    pub fn token_count(&self, text: &str) -> Result<usize> {
-        let encoding = self
-            .tokenizer
+    /// The tokenizer's encoding of `text`, special tokens included.
+    fn encode(&self, text: &str) -> Result<tokenizers::Encoding> {
+        self.tokenizer
             .encode(text, true)
             .map_err(|e| SentimentError::Tokenize {
                 text: text.to_owned(),
                 reason: e.to_string(),
-            })?;
+            })
+    }
+
+    /// Number of tokens a text becomes (special tokens included), for batching by length.
+    pub fn token_count(&self, text: &str) -> Result<usize> {
+        let encoding = self.encode(text)?;
         Ok(encoding.len())
     }
 }

@@ -241,6 +241,22 @@ fn answers_are_validated_and_scored_into_the_log() {
     ));
 }
 
+/// The item ids of the form on screen, in the order it shows them.
+fn form_order(s: &Session, clock: &VirtualClock) -> Vec<String> {
+    let tamer_study::Screen::Questionnaire {
+        instrument,
+        item_order,
+        ..
+    } = s.view(clock).screen
+    else {
+        panic!("not on the form")
+    };
+    item_order
+        .iter()
+        .map(|&i| instrument.items[i].id.clone())
+        .collect()
+}
+
 #[test]
 fn tlx_pairs_are_shown_in_a_seeded_order_per_participant_and_logged() {
     let p = protocol(&["deep-tamer"], "fixed", &["nasa_tlx"], &[], 0.05);
@@ -249,18 +265,7 @@ fn tlx_pairs_are_shown_in_a_seeded_order_per_participant_and_logged() {
     let shown = |who: &str| -> Vec<String> {
         let mut s = Session::start(p.clone(), dir.path(), who, &clock).unwrap();
         step(&mut s, Input::Consent(true), &clock).unwrap();
-        let tamer_study::Screen::Questionnaire {
-            instrument,
-            item_order,
-            ..
-        } = s.view(&clock).screen
-        else {
-            panic!("not on the form")
-        };
-        item_order
-            .iter()
-            .map(|&i| instrument.items[i].id.clone())
-            .collect()
+        form_order(&s, &clock)
     };
     let first = shown("P01");
     let second = shown("P02");
@@ -276,19 +281,7 @@ fn tlx_pairs_are_shown_in_a_seeded_order_per_participant_and_logged() {
     assert_ne!(first[6..], second[6..], "two participants, one pair order");
     // The same participant sees the same order again after a resume.
     let s = Session::resume(p.clone(), dir.path(), "P01", &clock, false).unwrap();
-    let tamer_study::Screen::Questionnaire {
-        instrument,
-        item_order,
-        ..
-    } = s.view(&clock).screen
-    else {
-        panic!("not on the form")
-    };
-    let again: Vec<String> = item_order
-        .iter()
-        .map(|&i| instrument.items[i].id.clone())
-        .collect();
-    assert_eq!(again, first);
+    assert_eq!(form_order(&s, &clock), first);
     // Submitting logs the order shown.
     let mut s = s;
     let text = std::fs::read_to_string(protocols_dir().join("scripts/mountain_car_headless.json"))
