@@ -57,7 +57,9 @@ impl SpeechPipeline {
         }
     }
 
-    /// Loads the installed models (Whisper, the encoder and the bundled sentiment head).
+    /// Loads the installed models: Whisper, and the sentiment scorer of
+    /// [`SentimentScorer::installed`] (the lab's own model if it has one, else the installed
+    /// encoder with the bundled head), each checked against the manifest.
     pub fn installed(models: &ModelsDir, config: TranscriberConfig) -> Result<Self, SpeechError> {
         let transcriber = Transcriber::installed(models, config)?;
         let scorer = SentimentScorer::installed(models)?;
