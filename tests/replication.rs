@@ -37,13 +37,7 @@ fn a_pilot_of_the_paper_protocol_is_analysed_with_the_papers_model_and_dfs() {
         "{out}"
     );
     let export = dir.path().join("export");
-    let out = tamer_lab_ok(&[
-        "study",
-        "export",
-        data.to_str().unwrap(),
-        "--out",
-        export.to_str().unwrap(),
-    ]);
+    let out = study_export_ok(&data, &export);
     assert!(out.contains("8 session(s)"), "{out}");
     let outcomes = std::fs::read_to_string(export.join("outcomes.csv")).unwrap();
     assert_eq!(outcomes.lines().count(), 1 + 4 * participants);

@@ -143,13 +143,7 @@ fn a_killed_session_resumes_without_losing_or_repeating_anything() {
 
     // The export leaves the cut-off steps out: every episode of every condition, once each.
     let export = dir.path().join("export");
-    tamer_lab_ok(&[
-        "study",
-        "export",
-        data.to_str().unwrap(),
-        "--out",
-        export.to_str().unwrap(),
-    ]);
+    study_export_ok(&data, &export);
     let episodes = std::fs::read_to_string(export.join("episodes.csv")).unwrap();
     assert_eq!(episodes.lines().count(), 1 + 4 * EPISODES, "{episodes}");
     let sessions = std::fs::read_to_string(export.join("sessions.csv")).unwrap();

@@ -51,13 +51,7 @@ fn the_analysis_reads_the_export_of_headless_sessions() {
         ));
     }
     let export = dir.path().join("export");
-    let out = tamer_lab_ok(&[
-        "study",
-        "export",
-        data.to_str().unwrap(),
-        "--out",
-        export.to_str().unwrap(),
-    ]);
+    let out = study_export_ok(&data, &export);
     assert!(out.contains("4 session(s)"), "{out}");
     let participants = std::fs::read_to_string(export.join("participants.csv")).unwrap();
     let header: Vec<&str> = participants.lines().next().unwrap().split(',').collect();

@@ -239,13 +239,7 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
     // The export the analysis reads: one outcome row per condition, one feedback row per
     // event, speech with its transcript and the oracle's verdict on the step it refers to.
     let export = dir.path().join("export");
-    tamer_lab_ok(&[
-        "study",
-        "export",
-        data.to_str().unwrap(),
-        "--out",
-        export.to_str().unwrap(),
-    ]);
+    study_export_ok(&data, &export);
     let mut outcomes = csv::Reader::from_path(export.join("outcomes.csv")).unwrap();
     let rows: Vec<Vec<String>> = outcomes
         .records()

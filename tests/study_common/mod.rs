@@ -94,6 +94,17 @@ pub fn tamer_lab_ok(args: &[&str]) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
+/// `tamer-lab study export DATA --out OUT`, which must succeed; its stdout.
+pub fn study_export_ok(data: &Path, out: &Path) -> String {
+    tamer_lab_ok(&[
+        "study",
+        "export",
+        data.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// Every line of a session log as JSON.
 pub fn log_lines(path: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(path)
