@@ -1,0 +1,32 @@
+//! Spoken advice: "go left", "no, push right", "stop there" — which action an utterance tells
+//! the agent to take, as opposed to how well it did.
+//!
+//! - The path: a transcript -> [`AdviceVocabulary::parse`] -> a [`Parse`]: the advised action
+//!   (an index into the environment's action table) or none, and whether the utterance also
+//!   judges (has words beyond the advice, which the sentiment model then scores).
+//! - Each environment declares what advises which of its actions in
+//!   `assets/advice/<env>.json` ([`AdviceVocabulary::builtin`]): synonyms, Whisper's
+//!   mishearings, phrases that judge rather than advise ("that's right", "stop that"),
+//!   negators ("don't go left" advises nothing) and filler words.
+//! - The reading is a small grammar over those words, not the sentence encoder: the encoder's
+//!   embeddings of "go left" and "go right" are nearly the same sentence, while a word list
+//!   tells them apart exactly and says why it decided (RESULTS.md has the comparison).
+//!
+//! ```
+//! use tamer_advice::AdviceVocabulary;
+//! use tamer_env::EnvKind;
+//! let vocabulary = AdviceVocabulary::builtin(EnvKind::MountainCar);
+//! let parse = vocabulary.parse("No, go left!");
+//! assert_eq!(vocabulary.action_name(parse.advice.unwrap()), "push_left");
+//! assert!(parse.judges); // "no" is a verdict too
+//! assert_eq!(vocabulary.parse("good job").advice, None);
+//! ```
+#![warn(missing_docs)]
+
+mod grammar;
+mod labelled;
+mod vocabulary;
+
+pub use grammar::Parse;
+pub use labelled::{LabelledPhrase, Score, read_labelled, score_labelled};
+pub use vocabulary::{AdviceVocabulary, VocabularyError};
