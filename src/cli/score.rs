@@ -1,6 +1,9 @@
-//! `tamer-lab score`: the feedback value the speech pipeline would give typed utterances.
+//! `tamer-lab score`: the feedback value the speech pipeline would give typed utterances,
+//! and with `--env` the advice a condition that takes advice would hear in them.
 use std::path::PathBuf;
 
+use tamer_advice::AdviceVocabulary;
+use tamer_env::EnvKind;
 use tamer_models::ModelsDir;
 use tamer_sentiment::SentimentScorer;
 
@@ -14,9 +17,15 @@ pub struct Args {
     #[arg(required = true, value_name = "TEXT")]
     texts: Vec<String>,
     /// Print one JSON object per line, `{"text": ..., "score": ...}` (`score` null, with a
-    /// `reason`, for a text without a word the model knows).
+    /// `reason`, for a text without a word the model knows), and with `--env` an `advice`
+    /// field: the advised action's name, or null.
     #[arg(long)]
     json: bool,
+    /// Also read each text for advice to this environment's actions (`mountain-car`,
+    /// `reach`), as the nlp-advice condition does: a text that only advises ("go left") has
+    /// no score, one that also judges ("no, go left") has both.
+    #[arg(long, value_name = "ENV")]
+    env: Option<EnvKind>,
     /// Models directory (default: $TAMER_LAB_MODELS_DIR, else the user cache dir).
     #[arg(long)]
     models_dir: Option<PathBuf>,
@@ -36,14 +45,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => SentimentScorer::installed(&models)?,
     };
     scorer.set_threads(args.threads)?;
+    let vocabulary = args.env.map(AdviceVocabulary::builtin);
     for text in &args.texts {
+        let advice = vocabulary.as_ref().and_then(|v| v.parse(text));
+        if let (Some(v), Some(a)) = (&vocabulary, advice) {
+            let name = v.action_name(a.action);
+            let score = if a.judges {
+                Some(scorer.score(text)?)
+            } else {
+                None
+            };
+            if args.json {
+                let line = serde_json::json!({ "text": text, "score": score, "advice": name });
+                println!("{line}");
+            } else {
+                let shown = score.map_or("  none".to_owned(), |s| format!("{s:+.3}"));
+                println!(
+                    "{shown}  {text}  -> {name} ({})",
+                    v.action_description(a.action)
+                );
+            }
+            continue;
+        }
+        let no_advice = vocabulary.as_ref().map(|_| serde_json::Value::Null);
         if !scorer.has_words(text)? {
             // What the speech path does with such an utterance: no feedback.
             if args.json {
-                println!(
-                    "{}",
-                    serde_json::json!({ "text": text, "score": null, "reason": NO_WORDS_READ })
-                );
+                let mut line =
+                    serde_json::json!({ "text": text, "score": null, "reason": NO_WORDS_READ });
+                if let Some(null) = &no_advice {
+                    line["advice"] = null.clone();
+                }
+                println!("{line}");
             } else {
                 println!("  none  {text}  ({NO_WORDS_READ})");
             }
@@ -51,7 +84,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         let score = scorer.score(text)?;
         if args.json {
-            println!("{}", serde_json::json!({ "text": text, "score": score }));
+            let mut line = serde_json::json!({ "text": text, "score": score });
+            if let Some(null) = &no_advice {
+                line["advice"] = null.clone();
+            }
+            println!("{line}");
         } else {
             println!("{score:+.3}  {text}");
         }

@@ -37,7 +37,8 @@ pub struct SimulateArgs {
     protocol: Option<PathBuf>,
     /// Study condition, which picks the learner preset and whether the agent halts for
     /// feedback: deep-tamer, deep-tamer-pauses (halts after each key press), nlp,
-    /// nlp-pauses (halts while the teacher speaks).
+    /// nlp-pauses (halts while the teacher speaks), nlp-advice (the spoken teacher also
+    /// advises actions, "go left", and the learner takes the advice).
     #[arg(long, default_value = "nlp")]
     condition: Condition,
     /// Simulated teacher: the preset expert or novice, or a JSON file of person knobs.
@@ -199,7 +200,8 @@ struct SeedSummary {
 }
 
 /// The ablation's learner variants: the paper's two additions, alone and together, and
-/// the mechanisms added since, each one change from a row above it.
+/// the mechanisms added since, each one change from a row above it; the advice row acts
+/// only when the teacher speaks.
 /// In Eq. 3-4 the target network acts only through the labels of artificial states, so
 /// "+target network" without them trains exactly as the baseline (same seeds, same
 /// numbers); the row is kept to show that.
@@ -215,6 +217,8 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
     floored.noise.min_std_fraction = 0.05;
     let mut by_events = nlp.clone();
     by_events.target.decay_counts = DecayCounts::FeedbackEvents;
+    let mut advice = nlp.clone();
+    advice.advice.enabled = true;
     vec![
         ("baseline", base),
         ("+artificial states", artificial),
@@ -222,6 +226,7 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
         ("both", nlp),
         ("+artificial states, 5% floor", floored),
         ("both, epsilon by verdicts", by_events),
+        ("both, +advice (a spoken teacher advises)", advice),
     ]
 }
 

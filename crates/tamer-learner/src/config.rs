@@ -22,6 +22,8 @@ pub struct LearnerConfig {
     pub noise: NoiseConfig,
     /// The target network and the label mix for artificial states (paper Eq. 2-4).
     pub target: TargetConfig,
+    /// Spoken advice ("go left") as policy shaping; off unless the condition takes advice.
+    pub advice: AdviceConfig,
     /// Probability of a uniformly random action in [`crate::Learner::act`], for practice
     /// runs; 0 (the default) makes `act` greedy, as TAMER is.
     pub exploration_epsilon: f64,
@@ -32,6 +34,39 @@ pub struct LearnerConfig {
     /// paper: H swings from episode to episode as new feedback lands, and the average keeps
     /// the evaluated policy from being whichever swing the last update left.
     pub evaluation_average_tau: f64,
+}
+
+/// Policy shaping from advice (Griffith et al. 2013; Cederborg et al. 2015): the advised
+/// action is taken for a while, and H learns it as good and the other actions as less good
+/// at the states the advice was given in. Not in the paper.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdviceConfig {
+    /// Whether the learner takes advice at all (the `nlp-advice` condition's preset).
+    pub enabled: bool,
+    /// Training moves the advised action is taken for after the advice arrives (0: advice
+    /// only trains H).
+    pub follow_steps: u32,
+    /// Advice stops being followed once the state is this far from where it was given
+    /// (Euclidean, each dimension divided by its range); 0 follows it for `follow_steps`
+    /// whatever happens.
+    pub follow_radius: f64,
+    /// The label H is trained towards for the advised action.
+    pub advised_label: f64,
+    /// The label H is trained towards for every other action at the same states.
+    pub other_label: f64,
+}
+
+impl Default for AdviceConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            follow_steps: 10,
+            follow_radius: 0.0,
+            advised_label: 1.0,
+            other_label: -1.0,
+        }
+    }
 }
 
 /// The MLP from normalised observation to one predicted feedback per action.
@@ -311,6 +346,7 @@ impl LearnerConfig {
             replay: ReplayConfig::default(),
             noise: NoiseConfig::default(),
             target: TargetConfig::default(),
+            advice: AdviceConfig::default(),
             exploration_epsilon: 0.0,
             evaluation_average_tau: 0.0,
         }
@@ -461,6 +497,28 @@ impl LearnerConfig {
             ));
         }
         positive("target.eps_decay", t.eps_decay)?;
+        let a = &self.advice;
+        non_negative("advice.follow_radius", a.follow_radius)?;
+        for (field, label) in [
+            ("advice.advised_label", a.advised_label),
+            ("advice.other_label", a.other_label),
+        ] {
+            if !(-2.0..=2.0).contains(&label) {
+                return Err(LearnerError::invalid(
+                    field,
+                    format!("is {label}; it must lie in [-2, 2], the feedback scale"),
+                ));
+            }
+        }
+        if a.advised_label <= a.other_label {
+            return Err(LearnerError::invalid(
+                "advice.advised_label",
+                format!(
+                    "is {} but must exceed advice.other_label {}: the advised action is the better one",
+                    a.advised_label, a.other_label
+                ),
+            ));
+        }
         unit_interval("exploration_epsilon", self.exploration_epsilon)?;
         unit_interval("evaluation_average_tau", self.evaluation_average_tau)
     }
@@ -534,15 +592,27 @@ pub enum Condition {
     DeepTamerPauses,
     Nlp,
     NlpPauses,
+    /// Language with advice: evaluative speech as in `nlp`, and spoken advice ("go left")
+    /// as policy shaping. Not in the paper.
+    NlpAdvice,
 }
 
 impl Condition {
-    /// Every condition, in the paper's numbering.
-    pub const ALL: [Condition; 4] = [
+    /// The paper's four conditions, in its numbering.
+    pub const PAPER: [Condition; 4] = [
         Condition::DeepTamer,
         Condition::DeepTamerPauses,
         Condition::Nlp,
         Condition::NlpPauses,
+    ];
+
+    /// Every condition a protocol may use: the paper's four, then language with advice.
+    pub const ALL: [Condition; 5] = [
+        Condition::DeepTamer,
+        Condition::DeepTamerPauses,
+        Condition::Nlp,
+        Condition::NlpPauses,
+        Condition::NlpAdvice,
     ];
 
     /// The CLI and protocol name.
@@ -552,6 +622,7 @@ impl Condition {
             Condition::DeepTamerPauses => "deep-tamer-pauses",
             Condition::Nlp => "nlp",
             Condition::NlpPauses => "nlp-pauses",
+            Condition::NlpAdvice => "nlp-advice",
         }
     }
 
@@ -563,11 +634,17 @@ impl Condition {
 
     /// The paper's learner for this condition, the same on every task: the paper adds
     /// artificial states and the target network only in the NLP conditions, "to match the
-    /// original Deep TAMER paper exactly as our baseline" (Section IV).
+    /// original Deep TAMER paper exactly as our baseline" (Section IV). `nlp-advice`, not in
+    /// the paper, is its NLP learner with advice taken.
     pub fn paper_learner(self) -> LearnerConfig {
         match self {
             Condition::DeepTamer | Condition::DeepTamerPauses => LearnerConfig::deep_tamer(),
             Condition::Nlp | Condition::NlpPauses => LearnerConfig::nlp(),
+            Condition::NlpAdvice => {
+                let mut config = LearnerConfig::nlp();
+                config.advice.enabled = true;
+                config
+            }
         }
     }
 
@@ -586,7 +663,10 @@ impl Condition {
 
     /// Whether the teacher speaks (language model) rather than presses keys.
     pub fn spoken(self) -> bool {
-        matches!(self, Condition::Nlp | Condition::NlpPauses)
+        matches!(
+            self,
+            Condition::Nlp | Condition::NlpPauses | Condition::NlpAdvice
+        )
     }
 }
 
@@ -721,6 +801,9 @@ mod tests {
                 |c| c.evaluation_average_tau = -0.5,
                 "evaluation_average_tau",
             ),
+            (|c| c.advice.follow_radius = -1.0, "advice.follow_radius"),
+            (|c| c.advice.advised_label = 3.0, "advice.advised_label"),
+            (|c| c.advice.other_label = 1.0, "advice.advised_label"),
         ];
         for (break_it, field) in cases {
             let mut config = LearnerConfig::nlp();

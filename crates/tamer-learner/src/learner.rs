@@ -37,6 +37,24 @@ pub struct FeedbackEvent {
     pub time: f64,
 }
 
+/// Spoken advice: the teacher said which action to take.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AdviceEvent {
+    /// The advised action.
+    pub action: usize,
+    /// When the teacher gave it (the utterance's onset), on the steps' clock.
+    pub time: f64,
+}
+
+/// Advice being followed by [`Learner::act`].
+#[derive(Clone, Copy, Debug)]
+struct Following {
+    action: usize,
+    moves_left: u32,
+    /// The state on screen when the advice came.
+    from: Option<Observation>,
+}
+
 /// What a call that may train reports.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct UpdateReport {
@@ -60,18 +78,20 @@ struct Experience {
     episode: u64,
 }
 
-/// A credited pair: (s_t, a_t, c_t).
+/// A credited pair with its label: (s_t, a_t, c_t) and the h it is trained towards.
 #[derive(Clone, Copy, Debug)]
 struct CreditedPair {
     obs: Observation,
     action: usize,
     weight: f64,
+    /// The feedback value, or for advice the advised or other-action label.
+    h: f64,
 }
 
-/// One feedback event with the pairs it was credited to: what the buffer replays.
+/// One feedback event (or piece of advice) with the pairs it was credited to: what the
+/// buffer replays.
 #[derive(Clone, Debug)]
 struct FeedbackWindow {
-    h: f64,
     pairs: Vec<CreditedPair>,
 }
 
@@ -91,6 +111,7 @@ pub struct Learner {
     /// Episodes started so far: the episode of the next recorded pair.
     episode: u64,
     buffer: VecDeque<FeedbackWindow>,
+    following: Option<Following>,
     rng: ChaCha8Rng,
     env_steps: u64,
     training_steps: u64,
@@ -159,6 +180,7 @@ impl Learner {
             history: VecDeque::with_capacity(HISTORY_CAPACITY),
             episode: 0,
             buffer: VecDeque::new(),
+            following: None,
             rng,
             env_steps: 0,
             training_steps: 0,
@@ -279,12 +301,56 @@ impl Learner {
         if !(-2.0..=2.0).contains(&event.value) {
             return Err(LearnerError::FeedbackOutOfRange { value: event.value });
         }
-        // The episode on screen at the feedback's time, and its stretch of the history.
+        let credited = self.credited(event.time);
+        let report = self.report(credited.len(), None);
+        if credited.is_empty() {
+            return Ok(report);
+        }
+        let window = FeedbackWindow {
+            pairs: credited
+                .into_iter()
+                .map(|(e, weight)| CreditedPair {
+                    obs: e.obs,
+                    action: e.action,
+                    weight,
+                    h: event.value,
+                })
+                .collect(),
+        };
+        self.learn_from(window, report)
+    }
+
+    /// Stores a new window in the buffer and, if configured, trains on it at once.
+    fn learn_from(
+        &mut self,
+        window: FeedbackWindow,
+        mut report: UpdateReport,
+    ) -> Result<UpdateReport, LearnerError> {
+        self.feedback_events += 1;
+        if self.config.replay.update_on_feedback {
+            report.epsilon = self.epsilon();
+            let replayed = self.sample_buffer(self.config.replay.replayed_with_feedback);
+            let mut batch: Vec<&FeedbackWindow> = replayed.iter().collect();
+            batch.push(&window);
+            let loss = self.train(&batch)?;
+            report.loss = Some(loss);
+            report.training_steps = self.training_steps;
+        }
+        if self.buffer.len() == self.config.replay.capacity {
+            self.buffer.pop_front();
+        }
+        self.buffer.push_back(window);
+        Ok(report)
+    }
+
+    /// The recorded pairs a verdict given at `time` is credited to, with their weights c_t:
+    /// the configured window over the pairs of the episode on screen at `time`.
+    fn credited(&self, time: f64) -> Vec<(Experience, f64)> {
         let on_screen = self
             .history
             .iter()
             .rev()
-            .find(|e| e.time <= event.time)
+            .find(|e| e.time <= time)
             .map(|e| e.episode);
         let (first, times): (usize, Vec<f64>) = match on_screen {
             Some(episode) => {
@@ -305,45 +371,94 @@ impl Learner {
         let credited = match c.window {
             CreditWindow::Steps => step_credit(
                 &times,
-                event.time,
+                time,
                 c.steps,
                 c.step_weight.unwrap_or(1.0 / c.steps as f64),
             ),
-            CreditWindow::Time => time_credit(&times, event.time, c.min_delay, c.max_delay),
+            CreditWindow::Time => time_credit(&times, time, c.min_delay, c.max_delay),
         };
-        let mut report = self.report(credited.len(), None);
+        credited
+            .into_iter()
+            .map(|(i, weight)| (self.history[first + i], weight))
+            .collect()
+    }
+
+    /// Policy shaping from spoken advice ("go left"): trains H towards
+    /// `advice.advised_label` for the advised action and `advice.other_label` for every
+    /// other action, at the states the advice is credited to (the same window as feedback,
+    /// from its onset; artificial states around them where the condition uses them), and
+    /// makes [`Learner::act`] take the advised action for the next `advice.follow_steps`
+    /// moves, or until the state has moved `advice.follow_radius` away from where it was
+    /// given. Refused unless `advice.enabled`.
+    pub fn give_advice(&mut self, advice: AdviceEvent) -> Result<UpdateReport, LearnerError> {
+        let config = self.config.advice.clone();
+        if !config.enabled {
+            return Err(LearnerError::invalid(
+                "advice.enabled",
+                "is false, so this learner takes no advice",
+            ));
+        }
+        let actions = self.network.num_actions();
+        if advice.action >= actions {
+            return Err(LearnerError::ActionOutOfRange {
+                action: advice.action,
+                num_actions: actions,
+            });
+        }
+        if !advice.time.is_finite() {
+            return Err(LearnerError::NonFinite {
+                what: "advice time".into(),
+                value: advice.time,
+            });
+        }
+        self.following = Some(Following {
+            action: advice.action,
+            moves_left: config.follow_steps,
+            from: self.history.back().map(|e| e.obs),
+        });
+        let credited = self.credited(advice.time);
+        let report = self.report(credited.len(), None);
         if credited.is_empty() {
             return Ok(report);
         }
         let window = FeedbackWindow {
-            h: event.value,
             pairs: credited
                 .into_iter()
-                .map(|(i, weight)| {
-                    let e = self.history[first + i];
-                    CreditedPair {
+                .flat_map(|(e, weight)| {
+                    (0..actions).map(move |action| CreditedPair {
                         obs: e.obs,
-                        action: e.action,
+                        action,
                         weight,
-                    }
+                        h: if action == advice.action {
+                            config.advised_label
+                        } else {
+                            config.other_label
+                        },
+                    })
                 })
                 .collect(),
         };
-        self.feedback_events += 1;
-        if self.config.replay.update_on_feedback {
-            report.epsilon = self.epsilon();
-            let replayed = self.sample_buffer(self.config.replay.replayed_with_feedback);
-            let mut batch: Vec<&FeedbackWindow> = replayed.iter().collect();
-            batch.push(&window);
-            let loss = self.train(&batch)?;
-            report.loss = Some(loss);
-            report.training_steps = self.training_steps;
+        self.learn_from(window, report)
+    }
+
+    /// The advised action, while advice given earlier still holds in `obs`.
+    fn advised_move(&mut self, obs: &[f64]) -> Option<usize> {
+        let radius = self.config.advice.follow_radius;
+        let following = self.following.as_mut()?;
+        let moved_on = radius > 0.0
+            && following.from.is_some_and(|from| {
+                let d2: f64 = (from.as_slice().iter().zip(obs))
+                    .zip(self.low.iter().zip(&self.high))
+                    .map(|((a, b), (l, h))| ((a - b) / (h - l)).powi(2))
+                    .sum();
+                d2.sqrt() > radius
+            });
+        if following.moves_left == 0 || moved_on {
+            self.following = None;
+            return None;
         }
-        if self.buffer.len() == self.config.replay.capacity {
-            self.buffer.pop_front();
-        }
-        self.buffer.push_back(window);
-        Ok(report)
+        following.moves_left -= 1;
+        Some(following.action)
     }
 
     /// Counts an environment step; every `replay_every` steps runs [`Learner::replay`].
@@ -420,9 +535,13 @@ impl Learner {
 
     /// The training move: argmax_a H(obs, a) of the network being trained, so the teacher
     /// always judges the network their feedback shapes; with probability
-    /// `exploration_epsilon` a uniformly random action instead.
+    /// `exploration_epsilon` a uniformly random action instead; while advice holds (see
+    /// [`Learner::give_advice`]), the advised action.
     pub fn act(&mut self, obs: &[f64]) -> Result<usize, LearnerError> {
         let x = self.normalised(obs)?;
+        if let Some(action) = self.advised_move(obs) {
+            return Ok(action);
+        }
         let eps = self.config.exploration_epsilon;
         if eps > 0.0 && self.rng.random::<f64>() < eps {
             return Ok(self.rng.random_range(0..self.network.num_actions()));
@@ -473,7 +592,7 @@ impl Learner {
         let k = self.config.noise.artificial_states;
         let pairs: Vec<(&CreditedPair, f64)> = windows
             .iter()
-            .flat_map(|w| w.pairs.iter().map(move |p| (p, w.h)))
+            .flat_map(|w| w.pairs.iter().map(|p| (p, p.h)))
             .collect();
         let rows = pairs.len() * (1 + k);
         let mut x = Vec::with_capacity(rows * width);
@@ -661,13 +780,13 @@ mod tests {
 
     fn window(h: f64, pairs: &[(f64, usize, f64)]) -> FeedbackWindow {
         FeedbackWindow {
-            h,
             pairs: pairs
                 .iter()
                 .map(|&(x, action, weight)| CreditedPair {
                     obs: Observation::from_slice(&[x]),
                     action,
                     weight,
+                    h,
                 })
                 .collect(),
         }
@@ -978,5 +1097,67 @@ mod tests {
                 assert!((now - theta).abs() < 1e-6);
             }
         }
+    }
+
+    #[test]
+    fn advice_is_followed_for_follow_steps_moves_and_trains_the_advised_action_above_the_rest() {
+        let mut config = LearnerConfig::deep_tamer();
+        config.advice.enabled = true;
+        config.advice.follow_steps = 3;
+        let mut learner = tiny(config);
+        // H(0.25, 0) = 1.0 and H(0.25, 1) = -0.25: greedy takes action 0.
+        learner.record_step(&[0.25], 0, 0.0).unwrap();
+        let before = learner.predict(&[0.25]).unwrap();
+        let report = learner
+            .give_advice(AdviceEvent {
+                action: 1,
+                time: 0.0,
+            })
+            .unwrap();
+        assert_eq!(report.credited_pairs, 1);
+        assert_eq!(learner.buffered_windows(), 1);
+        // One update towards -1 for action 0 and +1 for action 1.
+        let after = learner.predict(&[0.25]).unwrap();
+        assert!(
+            after[0] < before[0] && after[1] > before[1],
+            "{before:?} -> {after:?}"
+        );
+        let moves: Vec<usize> = (0..5).map(|_| learner.act(&[0.25]).unwrap()).collect();
+        // Three advised moves, then H's own choice again (one small step left it at 0).
+        assert_eq!(moves, [1, 1, 1, 0, 0]);
+    }
+
+    #[test]
+    fn advice_stops_being_followed_once_the_state_has_moved_on() {
+        let mut config = LearnerConfig::deep_tamer();
+        config.advice.enabled = true;
+        config.advice.follow_steps = 100;
+        // Bounds [-1, 1]: a range of 2, so 0.1 is a move of 0.2 in x.
+        config.advice.follow_radius = 0.1;
+        let mut learner = tiny(config);
+        learner.record_step(&[0.25], 0, 0.0).unwrap();
+        learner
+            .give_advice(AdviceEvent {
+                action: 1,
+                time: 0.0,
+            })
+            .unwrap();
+        assert_eq!(learner.act(&[0.3]).unwrap(), 1, "moved 0.05 / 2");
+        assert_eq!(learner.act(&[0.6]).unwrap(), 0, "moved 0.35 / 2 > 0.1");
+        assert_eq!(learner.act(&[0.3]).unwrap(), 0, "the advice is over");
+    }
+
+    #[test]
+    fn a_learner_without_advice_refuses_it_and_names_the_setting() {
+        let mut learner = tiny(LearnerConfig::nlp());
+        learner.record_step(&[0.25], 0, 0.0).unwrap();
+        let err = learner
+            .give_advice(AdviceEvent {
+                action: 1,
+                time: 0.0,
+            })
+            .unwrap_err();
+        assert!(err.to_string().contains("advice.enabled"), "{err}");
+        assert_eq!(learner.buffered_windows(), 0);
     }
 }

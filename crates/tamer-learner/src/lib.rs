@@ -16,7 +16,7 @@ mod learner;
 pub mod network;
 mod process;
 
-pub use config::{Condition, LearnerConfig, LearnerPresets};
+pub use config::{AdviceConfig, Condition, LearnerConfig, LearnerPresets};
 pub use error::LearnerError;
-pub use learner::{FeedbackEvent, Learner, UpdateReport};
+pub use learner::{AdviceEvent, FeedbackEvent, Learner, UpdateReport};
 pub use process::prepare_process_for_small_networks;

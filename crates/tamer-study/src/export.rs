@@ -185,6 +185,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             "feedback_events",
             "key_feedback",
             "speech_feedback",
+            "advice_events",
             "agent_score",
         ],
     );
@@ -224,6 +225,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             "step",
             "source",
             "value",
+            "advice",
             "transcript",
             "credited_pairs",
             "oracle_value",
@@ -272,7 +274,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         let mut reaction_delay = None;
         // Per condition: the steps shown (time, observation, action), for the oracle.
         let mut shown: BTreeMap<&str, Vec<ShownStep>> = BTreeMap::new();
-        let mut counts: BTreeMap<&str, [u32; 3]> = BTreeMap::new();
+        let mut counts: BTreeMap<&str, [u32; 4]> = BTreeMap::new();
         let mut ended: BTreeMap<&str, (u32, f64, String)> = BTreeMap::new();
         let mut pending_feedback = Vec::new();
         for (r, &gone) in records.iter().zip(&dropped) {
@@ -430,10 +432,44 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                                 FeedbackSource::Speech => "speech".into(),
                             },
                             num(*value),
+                            String::new(),
                             transcript.clone().unwrap_or_default(),
                             credited_pairs.to_string(),
                         ],
                         judged.map(|(_, obs, a)| (obs.clone(), *a)),
+                    ));
+                }
+                Event::Advice {
+                    condition: Some(c),
+                    action,
+                    action_name,
+                    advice_time,
+                    step,
+                    transcript,
+                    credited_pairs,
+                    ..
+                } => {
+                    counts.entry(c.id()).or_default()[3] += 1;
+                    let steps = shown.get(c.id()).map_or(&[][..], Vec::as_slice);
+                    let seen = steps.partition_point(|(t, _, _)| *t <= *advice_time);
+                    // The oracle's verdict on the advised action in the state then on screen.
+                    let advised = seen.checked_sub(1).map(|i| (steps[i].1.clone(), *action));
+                    pending_feedback.push((
+                        vec![
+                            p.id.clone(),
+                            p.domain.clone(),
+                            c.id().to_owned(),
+                            p.position(*c),
+                            num(*advice_time),
+                            num(r.time),
+                            step.to_string(),
+                            "speech".into(),
+                            String::new(),
+                            action_name.clone(),
+                            transcript.clone().unwrap_or_default(),
+                            credited_pairs.to_string(),
+                        ],
+                        advised,
                     ));
                 }
                 Event::TrainingEnded {
@@ -507,6 +543,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                 fb[0].to_string(),
                 fb[1].to_string(),
                 fb[2].to_string(),
+                fb[3].to_string(),
                 opt(p.agent_score.get(c.id()).copied()),
             ]);
         }

@@ -1077,10 +1077,17 @@ fn train(
                 problem,
             };
             let person = PersonModel::preset(&t.person).map_err(invalid)?;
-            let voice = block.condition().spoken().then(|| Voice {
-                bank: PhraseBank::builtin(),
-                seconds_per_word: t.seconds_per_word,
-                min_gap_seconds: t.min_gap_seconds,
+            let voice = block.condition().spoken().then(|| {
+                let voice = Voice {
+                    bank: PhraseBank::builtin(),
+                    seconds_per_word: t.seconds_per_word,
+                    min_gap_seconds: t.min_gap_seconds,
+                    advice: None,
+                };
+                match session.training().is_some_and(|t| t.takes_advice()) {
+                    true => voice.advising(protocol.domain.kind()),
+                    false => voice,
+                }
             });
             let participant =
                 SimulatedParticipant::new(oracle.clone(), person, seed, &protocol.keys, voice)

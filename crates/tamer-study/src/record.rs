@@ -216,6 +216,26 @@ pub enum Event {
         /// State-action pairs it was credited to.
         credited_pairs: usize,
     },
+    /// Spoken advice reached the learner (language with advice).
+    Advice {
+        /// The block's condition (`None` in practice).
+        condition: Option<Condition>,
+        /// The advised action's index.
+        action: usize,
+        /// Its name in the environment, e.g. `push_left`.
+        action_name: String,
+        /// The time it is credited from (the speech onset); the record's own `time` is
+        /// when it arrived.
+        advice_time: f64,
+        /// The env step counter when it arrived.
+        step: u64,
+        /// The utterance's transcript.
+        transcript: Option<String>,
+        /// States it was credited to.
+        credited_pairs: usize,
+        /// Whether the utterance also judged, so that its score was feedback too.
+        judged: bool,
+    },
     /// Input that the current screen or condition does not use (e.g. a key in a spoken condition).
     Ignored {
         /// What it was.
@@ -308,7 +328,7 @@ pub struct LogContents {
 
 impl LogContents {
     /// The spoken conditions that were trained to their evaluation without one utterance
-    /// scored: a session that ends so has not given those conditions any feedback (a
+    /// scored or taken as advice: a session that ends so has not given those conditions any feedback (a
     /// silent or muted microphone, or a damaged model), and is not a clean finish.
     pub fn spoken_conditions_without_speech(&self) -> Vec<Condition> {
         let events = || self.records.iter().map(|r| &r.event);
@@ -318,8 +338,16 @@ impl LogContents {
                 _ => None,
             })
             .filter(|c| {
-                !events().any(|e| {
-                    matches!(e, Event::Feedback { condition: Some(f), source: FeedbackSource::Speech, .. } if f == c)
+                !events().any(|e| match e {
+                    Event::Feedback {
+                        condition: Some(f),
+                        source: FeedbackSource::Speech,
+                        ..
+                    }
+                    | Event::Advice {
+                        condition: Some(f), ..
+                    } => f == c,
+                    _ => false,
                 })
             })
             .collect()

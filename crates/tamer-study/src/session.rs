@@ -17,7 +17,7 @@ use crate::{StudyError, participant_number};
 use std::collections::BTreeMap;
 use std::path::Path;
 use tamer_env::Snapshot;
-use tamer_learner::{Condition, FeedbackEvent};
+use tamer_learner::{AdviceEvent, Condition, FeedbackEvent};
 use tamer_questionnaires::{Answers, Instrument, QuestionnaireError};
 use tamer_training::{
     Applied, BlockInput, BlockSetup, Budget, EndReason, Halt, LoopEvent, RestoredInput,
@@ -252,6 +252,7 @@ pub fn superseded(records: &[Record]) -> Vec<bool> {
             | Event::TrainingEnded { .. }
             | Event::Evaluation { .. }
             | Event::Feedback { .. }
+            | Event::Advice { .. }
             | Event::Key { .. }
             | Event::SpeechStarted { .. }
             | Event::UtteranceScored { .. }
@@ -299,6 +300,14 @@ fn restore_point(records: &[Record], stage: usize) -> Option<Restore> {
             } if in_stage => pending.push(RestoredInput::Feedback(FeedbackEvent {
                 value: *value,
                 time: *feedback_time,
+            })),
+            Event::Advice {
+                action,
+                advice_time,
+                ..
+            } if in_stage => pending.push(RestoredInput::Advice(AdviceEvent {
+                action: *action,
+                time: *advice_time,
             })),
             Event::EpisodeEnded {
                 episode,
@@ -834,6 +843,30 @@ impl Session {
                             step,
                             transcript: transcript.map(str::to_owned),
                             credited_pairs,
+                        },
+                    )
+                }
+                LoopEvent::Advice {
+                    time,
+                    action,
+                    action_name,
+                    advice_time,
+                    step,
+                    credited_pairs,
+                    judged,
+                } => {
+                    let transcript = source.and_then(|(_, t)| t).map(str::to_owned);
+                    (
+                        time,
+                        Event::Advice {
+                            condition,
+                            action,
+                            action_name,
+                            advice_time,
+                            step,
+                            transcript,
+                            credited_pairs,
+                            judged,
                         },
                     )
                 }

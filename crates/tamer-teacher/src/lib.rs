@@ -10,6 +10,6 @@ pub use oracle::{MountainCarOracle, MountainCarOracleConfig, Oracle, ReachOracle
 pub use person::PersonModel;
 pub use reaction::{DelayFit, MIN_EVENTS, PracticeLog};
 pub use teacher::{
-    BankRatingScorer, ClipFolder, Phrase, PhraseBank, SentimentScorer, SimulatedTeacher, Teacher,
-    TeacherFeedback, Utterance, VerbalTeacher,
+    AdviceActions, BankRatingScorer, ClipFolder, Phrase, PhraseBank, SentimentScorer,
+    SimulatedTeacher, Teacher, TeacherFeedback, Utterance, VerbalTeacher,
 };

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 ///
 /// The paper found end-users gave about twice as much wrong (suboptimal) feedback as the
 /// experimenters; the `novice` preset doubles the `expert`'s wrong-sign rate, responds
-/// less often, later and less precisely.
+/// less often, later and less precisely, and its advice is wrong twice as often.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PersonModel {
@@ -23,6 +23,11 @@ pub struct PersonModel {
     pub magnitude_noise_sd: f64,
     /// Verdicts weaker than this in magnitude are not worth a reaction.
     pub indifference: f64,
+    /// Where the condition takes advice, the share of spoken reactions that advise an
+    /// action ("go left") instead of judging the last one.
+    pub advice_share: f64,
+    /// Probability that advice names a wrong action (one of the others, at random).
+    pub wrong_advice_probability: f64,
 }
 
 impl Default for PersonModel {
@@ -41,6 +46,8 @@ impl PersonModel {
             wrong_sign_probability: 0.05,
             magnitude_noise_sd: 0.1,
             indifference: 0.2,
+            advice_share: 0.5,
+            wrong_advice_probability: 0.05,
         }
     }
 
@@ -53,6 +60,8 @@ impl PersonModel {
             wrong_sign_probability: 0.10,
             magnitude_noise_sd: 0.5,
             indifference: 0.2,
+            advice_share: 0.5,
+            wrong_advice_probability: 0.10,
         }
     }
 
@@ -70,6 +79,8 @@ impl PersonModel {
         let probabilities = [
             ("feedback_probability", self.feedback_probability),
             ("wrong_sign_probability", self.wrong_sign_probability),
+            ("advice_share", self.advice_share),
+            ("wrong_advice_probability", self.wrong_advice_probability),
         ];
         for (field, p) in probabilities {
             if !(0.0..=1.0).contains(&p) {

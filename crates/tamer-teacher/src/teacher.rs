@@ -8,6 +8,7 @@ use crate::{Oracle, PersonModel};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use tamer_learner::FeedbackEvent;
 
@@ -21,6 +22,8 @@ pub struct TeacherFeedback {
     pub oracle_value: f64,
     /// What a verbal teacher said, with the time it stopped speaking.
     pub utterance: Option<Utterance>,
+    /// The action the phrase advises, when the teacher advised rather than judged.
+    pub advice: Option<usize>,
 }
 
 /// A spoken phrase.
@@ -126,6 +129,7 @@ impl Teacher for SimulatedTeacher {
                 },
                 oracle_value: r.oracle_value,
                 utterance: None,
+                advice: None,
             }))
     }
 }
@@ -149,9 +153,13 @@ pub struct ClipFolder {
 /// One phrase of the bank.
 #[derive(Clone, Debug, serde::Deserialize)]
 pub struct Phrase {
-    /// The rating it expresses, -2 ..= 2.
+    /// The rating it expresses, -2 ..= 2 (0 for advice).
     pub rating: i8,
     pub text: String,
+    /// The action it advises, by environment id and the action's name in that
+    /// environment ("left" is `push_left` in `mountain-car`); empty for a verdict.
+    #[serde(default)]
+    pub advice: BTreeMap<String, String>,
     /// Its recording (a file in the bank's clip folder), if it has one.
     #[serde(default)]
     pub clip: Option<String>,
@@ -176,7 +184,11 @@ impl PhraseBank {
         }
         let file: File = serde_json::from_str(text).map_err(|e| format!("phrase bank: {e}"))?;
         for rating in -2..=2 {
-            if !file.phrases.iter().any(|p| p.rating == rating) {
+            if !file
+                .phrases
+                .iter()
+                .any(|p| p.rating == rating && p.advice.is_empty())
+            {
                 return Err(format!("phrase bank has no phrase with rating {rating}"));
             }
         }
@@ -196,10 +208,25 @@ impl PhraseBank {
         &self.phrases
     }
 
-    /// A random phrase meaning `rating`.
+    /// A random verdict meaning `rating`.
     pub fn pick<R: Rng + ?Sized>(&self, rating: i8, rng: &mut R) -> &Phrase {
-        let matching: Vec<&Phrase> = self.phrases.iter().filter(|p| p.rating == rating).collect();
+        let matching: Vec<&Phrase> = (self.phrases.iter())
+            .filter(|p| p.rating == rating && p.advice.is_empty())
+            .collect();
         matching[rng.random_range(0..matching.len())]
+    }
+
+    /// A random phrase advising `action` in `env`, if the bank has one.
+    pub fn pick_advice<R: Rng + ?Sized>(
+        &self,
+        env: &str,
+        action: &str,
+        rng: &mut R,
+    ) -> Option<&Phrase> {
+        let matching: Vec<&Phrase> = (self.phrases.iter())
+            .filter(|p| p.advice.get(env).is_some_and(|a| a == action))
+            .collect();
+        (!matching.is_empty()).then(|| matching[rng.random_range(0..matching.len())])
     }
 
     /// The rating the bank gives a phrase, if it holds it.
@@ -236,6 +263,16 @@ pub struct VerbalTeacher {
     seconds_per_word: f64,
     min_gap_seconds: f64,
     speaking_until: f64,
+    advice: Option<AdviceActions>,
+}
+
+/// What a verbal teacher advises with: the environment and its actions' names, by index.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AdviceActions {
+    /// The environment's id, as the phrase bank's advice maps name it.
+    pub env: String,
+    /// The environment's action names, in its action order.
+    pub actions: Vec<String>,
 }
 
 impl VerbalTeacher {
@@ -253,6 +290,43 @@ impl VerbalTeacher {
             seconds_per_word,
             min_gap_seconds,
             speaking_until: f64::NEG_INFINITY,
+            advice: None,
+        }
+    }
+
+    /// A teacher who also advises: on a share `advice_share` of the moments it reacts it
+    /// says the oracle's best action as a phrase of the bank (a wrong action with the
+    /// person's `wrong_advice_probability`). Every action needs a phrase in the bank.
+    pub fn advising(mut self, actions: AdviceActions) -> Result<Self, String> {
+        for action in &actions.actions {
+            if (self.bank.phrases.iter()).all(|p| p.advice.get(&actions.env) != Some(action)) {
+                return Err(format!(
+                    "the phrase bank has no phrase advising {action} in {}",
+                    actions.env
+                ));
+            }
+        }
+        self.advice = Some(actions);
+        Ok(self)
+    }
+
+    /// The action the teacher advises in `observation`: the oracle's best, or, with the
+    /// person's wrong-advice probability, one of the others at random.
+    fn advised_action(&mut self, observation: &[f64], actions: usize) -> usize {
+        let oracle = &self.inner.oracle;
+        let best = (0..actions)
+            .map(|a| (a, oracle.judge(observation, a)))
+            .fold(
+                (0, f64::NEG_INFINITY),
+                |b, (a, v)| if v > b.1 { (a, v) } else { b },
+            )
+            .0;
+        let rng = &mut self.inner.rng;
+        if actions > 1 && rng.random::<f64>() < self.inner.person.wrong_advice_probability {
+            let other = rng.random_range(0..actions - 1);
+            if other >= best { other + 1 } else { other }
+        } else {
+            best
         }
     }
 
@@ -279,8 +353,20 @@ impl Teacher for VerbalTeacher {
         if r.time < self.speaking_until {
             return Ok(None);
         }
-        let rating = r.value.round().clamp(-2.0, 2.0) as i8;
-        let phrase = self.bank.pick(rating, &mut self.inner.rng);
+        let advises = self.advice.is_some()
+            && self.inner.rng.random::<f64>() < self.inner.person.advice_share;
+        let (rating, advice, phrase) = if advises {
+            let actions = self.advice.as_ref().expect("advises").actions.len();
+            let action = self.advised_action(observation, actions);
+            let advice = self.advice.as_ref().expect("advises");
+            let phrase = (self.bank)
+                .pick_advice(&advice.env, &advice.actions[action], &mut self.inner.rng)
+                .expect("checked by VerbalTeacher::advising");
+            (0, Some(action), phrase)
+        } else {
+            let rating = r.value.round().clamp(-2.0, 2.0) as i8;
+            (rating, None, self.bank.pick(rating, &mut self.inner.rng))
+        };
         let text = phrase.text.clone();
         let words = text.split_whitespace().count() as f64;
         let end = r.time + phrase.seconds.unwrap_or(words * self.seconds_per_word);
@@ -296,6 +382,7 @@ impl Teacher for VerbalTeacher {
                 onset: r.time,
                 end,
             }),
+            advice,
         }))
     }
 }

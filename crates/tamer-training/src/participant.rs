@@ -15,9 +15,10 @@ use crate::{BlockInput, TrainingError, UtteranceEvent};
 use std::cmp::Ordering;
 use std::collections::{BTreeMap, BinaryHeap};
 use std::sync::Arc;
+use tamer_env::EnvKind;
 use tamer_teacher::{
-    Oracle, PersonModel, PhraseBank, SentimentScorer, SimulatedTeacher, Teacher, Utterance,
-    VerbalTeacher,
+    AdviceActions, Oracle, PersonModel, PhraseBank, SentimentScorer, SimulatedTeacher, Teacher,
+    Utterance, VerbalTeacher,
 };
 
 /// What the speech path makes of a spoken phrase.
@@ -102,6 +103,26 @@ pub struct Voice {
     pub seconds_per_word: f64,
     /// Quiet seconds after a phrase before the next.
     pub min_gap_seconds: f64,
+    /// The actions they advise, in a condition that takes advice (see
+    /// [`VerbalTeacher::advising`]); `None`: they only judge.
+    pub advice: Option<AdviceActions>,
+}
+
+impl Voice {
+    /// This voice advising `env`'s actions as well as judging.
+    pub fn advising(mut self, env: EnvKind) -> Self {
+        let actions = tamer_env::make_env(env)
+            .spec()
+            .actions
+            .iter()
+            .map(|a| a.name.to_owned())
+            .collect();
+        self.advice = Some(AdviceActions {
+            env: env.id().to_owned(),
+            actions,
+        });
+        self
+    }
 }
 
 enum Person {
@@ -132,12 +153,14 @@ impl SimulatedParticipant {
         Ok(Self {
             person: match voice {
                 None => Person::Keys(teacher),
-                Some(v) => Person::Voice(VerbalTeacher::new(
-                    teacher,
-                    v.bank,
-                    v.seconds_per_word,
-                    v.min_gap_seconds,
-                )),
+                Some(v) => {
+                    let verbal =
+                        VerbalTeacher::new(teacher, v.bank, v.seconds_per_word, v.min_gap_seconds);
+                    Person::Voice(match v.advice {
+                        Some(actions) => verbal.advising(actions)?,
+                        None => verbal,
+                    })
+                }
             },
             keys: keys.iter().map(|(k, v)| (k.clone(), *v)).collect(),
         })

@@ -92,6 +92,7 @@ impl SimulationConfig {
                 bank: tamer_teacher::PhraseBank::builtin(),
                 seconds_per_word: 0.35,
                 min_gap_seconds: 0.0,
+                advice: None,
             },
             protocol_seed: 0,
             practice: Some((
@@ -194,10 +195,21 @@ pub enum TraceEvent {
         /// Pairs credited.
         credited_pairs: usize,
     },
+    /// Advice reaching the learner.
+    Advice {
+        /// Block time it arrived, microseconds.
+        time: Micros,
+        /// The advised action.
+        action: usize,
+        /// Block time it is credited from, microseconds.
+        credited_from: Micros,
+        /// States credited.
+        credited_pairs: usize,
+    },
 }
 
 impl TraceEvent {
-    /// The trace entry of a loop event, if it is a step or feedback.
+    /// The trace entry of a loop event, if it is a step, feedback or advice.
     pub fn of(event: &LoopEvent, block: &TrainingLoop) -> Option<Self> {
         match event {
             LoopEvent::Step {
@@ -222,14 +234,30 @@ impl TraceEvent {
                 credited_from: block.block_time(*feedback_time),
                 credited_pairs: *credited_pairs,
             }),
+            LoopEvent::Advice {
+                time,
+                action,
+                advice_time,
+                credited_pairs,
+                ..
+            } => Some(TraceEvent::Advice {
+                time: block.block_time(*time),
+                action: *action,
+                credited_from: block.block_time(*advice_time),
+                credited_pairs: *credited_pairs,
+            }),
             _ => None,
         }
     }
 }
 
 /// The condition a block runs under for `condition` with feedback by keys (`spoken`
-/// false) or speech: the channel decides which, the pauses stay.
+/// false) or speech: the channel decides which, the pauses stay, and so does advice when
+/// the channel is speech.
 pub fn channel_condition(condition: Condition, spoken: bool) -> Condition {
+    if spoken && condition == Condition::NlpAdvice {
+        return condition;
+    }
     match (spoken, condition.pauses()) {
         (false, false) => Condition::DeepTamer,
         (false, true) => Condition::DeepTamerPauses,
@@ -291,7 +319,15 @@ fn occupant(
     } else {
         Box::new(Silent)
     };
-    let voice = spoken.then(|| config.voice.clone());
+    let learner = match block {
+        Block::Practice(_) => config.practice.as_ref().map(|(_, l, _)| l),
+        Block::Condition(_) => Some(&config.learner),
+    };
+    let advises = learner.is_some_and(|l| l.advice.enabled);
+    let voice = spoken.then(|| match advises {
+        true => config.voice.clone().advising(config.domain.kind()),
+        false => config.voice.clone(),
+    });
     let participant = SimulatedParticipant::new(
         oracle.clone(),
         config.person.clone(),

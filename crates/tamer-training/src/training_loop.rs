@@ -7,8 +7,11 @@
 //! `key_pause_seconds`; language with pauses halts from the moment the speech onset is
 //! reported until the utterance is scored or discarded; feedback reaches the learner at
 //! the moment its input arrives (a key at its press, an utterance when it is scored,
-//! credited from its onset); the learner's replay counts every step; the block ends when
-//! its budget is spent. The caller logs what [`TrainingLoop::take_events`] reports.
+//! credited from its onset); in a spoken block whose learner takes advice (the
+//! `nlp-advice` condition's preset), a transcript that advises an action
+//! ("go left", read with `tamer-advice`) reaches the learner as advice, and its score as
+//! feedback only when it also judges ("no, go left"); the learner's replay counts every
+//! step; the block ends when its budget is spent. The caller logs what [`TrainingLoop::take_events`] reports.
 //!
 //! Times in and out are the caller's (session) seconds. Inside, the loop counts whole
 //! microseconds since the block's origin, so that two callers whose clocks differ only in
@@ -19,8 +22,9 @@ use crate::evaluation::{Evaluation, evaluate};
 use crate::seeds::BlockSeeds;
 use crate::{Block, BlockInput, ExperimenterCommand, TrainingError, UtteranceEvent};
 use std::collections::BTreeMap;
-use tamer_env::{Environment, Snapshot};
-use tamer_learner::{FeedbackEvent, Learner, LearnerConfig};
+use tamer_advice::AdviceVocabulary;
+use tamer_env::{EnvKind, Environment, Snapshot};
+use tamer_learner::{AdviceEvent, FeedbackEvent, Learner, LearnerConfig};
 use tamer_teacher::{DelayFit, Oracle, PracticeLog};
 
 /// Whole microseconds of block time.
@@ -170,6 +174,23 @@ pub enum LoopEvent {
         /// State-action pairs it was credited to.
         credited_pairs: usize,
     },
+    /// Spoken advice reached the learner (a condition that takes advice).
+    Advice {
+        /// When it was given to the learner.
+        time: f64,
+        /// The advised action.
+        action: usize,
+        /// Its name in the environment, e.g. `push_left`.
+        action_name: String,
+        /// The time it is credited from (the utterance's onset).
+        advice_time: f64,
+        /// Agent steps of the block before it.
+        step: u64,
+        /// States it was credited to.
+        credited_pairs: usize,
+        /// Whether the utterance also judged, so that its score reached the learner too.
+        judged: bool,
+    },
 }
 
 /// A step the participant saw: the input of a simulated teacher.
@@ -199,6 +220,8 @@ pub enum RestoredInput {
     },
     /// A feedback event, at its logged times.
     Feedback(FeedbackEvent),
+    /// Advice, at its logged times.
+    Advice(AdviceEvent),
 }
 
 /// What restoring replayed.
@@ -272,6 +295,9 @@ pub struct TrainingLoop {
     ended: Option<EndReason>,
     events: Vec<LoopEvent>,
     shown: Option<Vec<ShownStep>>,
+    /// What the environment's actions are called in speech, in a condition that takes
+    /// advice.
+    advice: Option<AdviceVocabulary>,
 }
 
 impl TrainingLoop {
@@ -288,6 +314,10 @@ impl TrainingLoop {
             budget,
             keys,
         } = setup;
+        let advice = match block.condition().spoken() && learner.advice.enabled {
+            true => Some(AdviceVocabulary::builtin(env.spec().id.parse::<EnvKind>()?)),
+            false => None,
+        };
         let learner = Learner::new(learner, env.spec(), seeds.learner())?;
         env.reset(seeds.episode(0), None)?;
         Ok(Self {
@@ -315,6 +345,7 @@ impl TrainingLoop {
             ended: None,
             events: Vec::new(),
             shown: None,
+            advice,
         })
     }
 
@@ -363,6 +394,13 @@ impl TrainingLoop {
                     self.learner.give_feedback(event)?;
                     report.feedback += 1;
                 }
+                RestoredInput::Advice(advice) => {
+                    self.learner.give_advice(AdviceEvent {
+                        action: advice.action,
+                        time: seconds(self.block_time(advice.time)),
+                    })?;
+                    report.feedback += 1;
+                }
             }
         }
         self.steps = report.steps;
@@ -402,6 +440,12 @@ impl TrainingLoop {
     /// The block.
     pub fn block(&self) -> Block {
         self.block
+    }
+
+    /// Whether spoken advice reaches the learner: a spoken block whose learner has
+    /// `advice.enabled` (the `nlp-advice` preset).
+    pub fn takes_advice(&self) -> bool {
+        self.advice.is_some()
     }
 
     /// The learner.
@@ -624,6 +668,32 @@ impl TrainingLoop {
         Ok(())
     }
 
+    /// Gives the learner spoken advice credited from the caller's time `credited_from`.
+    fn advise(
+        &mut self,
+        now: f64,
+        advice: tamer_advice::Advice,
+        credited_from: f64,
+    ) -> Result<(), TrainingError> {
+        let report = self.learner.give_advice(AdviceEvent {
+            action: advice.action,
+            time: seconds(self.block_time(credited_from)),
+        })?;
+        let action_name = (self.advice.as_ref())
+            .map_or("", |v| v.action_name(advice.action))
+            .to_owned();
+        self.record(LoopEvent::Advice {
+            time: now,
+            action: advice.action,
+            action_name,
+            advice_time: credited_from,
+            step: self.steps,
+            credited_pairs: report.credited_pairs,
+            judged: advice.judges,
+        });
+        Ok(())
+    }
+
     /// A feedback key worth `value` pressed at the caller's time `now`; in Deep TAMER with
     /// pauses the agent then halts for the protocol's key pause.
     fn key(&mut self, now: f64, value: f64) -> Result<(), TrainingError> {
@@ -714,11 +784,25 @@ impl TrainingLoop {
                 self.end_speaking_halt(now);
                 self.advance(now)?;
             }
-            BlockInput::Utterance(UtteranceEvent::Scored { score, onset, .. }) => {
+            BlockInput::Utterance(UtteranceEvent::Scored {
+                score,
+                onset,
+                transcript,
+                ..
+            }) => {
                 if !c.spoken() {
                     return Ok(Applied::Ignored(
                         "speech gives no feedback in a key condition",
                     ));
+                }
+                let advice = self.advice.as_ref().and_then(|v| v.parse(&transcript));
+                if let Some(advice) = advice {
+                    self.advise(now, advice, onset)?;
+                    if !advice.judges {
+                        self.end_speaking_halt(now);
+                        self.advance(now)?;
+                        return Ok(Applied::Taken);
+                    }
                 }
                 if !score.is_finite() {
                     self.end_speaking_halt(now);
