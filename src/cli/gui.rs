@@ -50,12 +50,16 @@ pub struct GuiArgs {
     /// domain's file) as fast as possible and print the frame-time table.
     #[arg(long, value_name = "N")]
     bench_frames: Option<usize>,
+    /// Open the experimenter's dashboard at start (Ctrl+D or the bar's button toggles it);
+    /// with --bench-frames, measures the frames with it open.
+    #[arg(long)]
+    dashboard: bool,
     /// Window size in points, WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     size: [f64; 2],
 }
 
-fn parse_size(s: &str) -> Result<[f64; 2], String> {
+pub(crate) fn parse_size(s: &str) -> Result<[f64; 2], String> {
     let (w, h) = s
         .split_once('x')
         .ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT, e.g. 1280x720"))?;
@@ -85,6 +89,7 @@ impl Default for GuiArgs {
             run_seconds: None,
             screenshot: None,
             bench_frames: None,
+            dashboard: false,
             size: [1280.0, 720.0],
         }
     }
@@ -129,10 +134,12 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
         speech: !args.no_speech && args.bench_frames.is_none(),
         auto_start: participant.map(|p| (p, args.resume)),
         auto_advance,
+        dashboard: args.dashboard,
         screenshot: args.screenshot,
         run_seconds: args.run_seconds,
         bench_frames: args.bench_frames,
         size: args.size,
+        replay: None,
     })?;
     if let Some(report) = report {
         println!("{report}");

@@ -6,6 +6,7 @@ mod env;
 mod gui;
 mod listen;
 mod models;
+mod replay;
 mod score;
 mod simulate;
 mod speech;
@@ -49,12 +50,18 @@ enum Command {
     /// Open the study window (the default with no command): start screen, participant
     /// flow, training scene; `--bench-frames N` measures frame times.
     Gui(gui::GuiArgs),
+    /// Watch a recorded session: the scene as the participant saw it, a timeline to scrub
+    /// and play at 1x, 4x or 16x, and the dashboard as of that time (read-only).
+    Replay(replay::ReplayArgs),
 }
 
 impl Cli {
     /// Whether the command opens the study window (the default with no command).
     pub fn opens_window(&self) -> bool {
-        matches!(self.command, None | Some(Command::Gui(_)))
+        matches!(
+            self.command,
+            None | Some(Command::Gui(_) | Command::Replay(_))
+        )
     }
 
     /// Threads for candle's matrix products: one, except when training the sentiment head,
@@ -74,6 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     };
     match command {
         Command::Gui(args) => gui::run(args),
+        Command::Replay(args) => replay::run(args),
         Command::Analyze(args) => analyze::run(args),
         Command::Score(args) => score::run(args),
         Command::Env(command) => env::run(command),

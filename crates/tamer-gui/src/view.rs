@@ -1,12 +1,20 @@
 //! Owned copies of what the engine says to show, so the worker thread can hand a frame's
 //! worth of state to the render thread without either waiting for the other.
+//!
+//! Why a mirror at all: the engine's [`View`] and [`Screen`] borrow from the [`Session`]
+//! (texts, the instrument, the problems string), and the session lives on the worker thread,
+//! which mutates it between frames. The render thread cannot hold those borrows, so each
+//! published state carries this owned copy; its fields are the engine's own types
+//! ([`Block`], [`Status`], [`Outcome`], [`Snapshot`]) wherever those are owned already.
+//!
+//! [`Session`]: tamer_study::Session
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use tamer_env::Snapshot;
 use tamer_learner::Condition;
 use tamer_questionnaires::Instrument;
-use tamer_study::{Block, FeedbackSource, Outcome, Screen, Status, View};
+use tamer_study::{Block, Outcome, Screen, Status, View};
 
 /// An owned [`Screen`].
 #[derive(Clone, Debug)]
@@ -112,17 +120,4 @@ impl SessionView {
             reaction_delay: view.reaction_delay,
         }
     }
-}
-
-/// One feedback event as the engine logged it, for the HUD's flash.
-#[derive(Clone, Debug, PartialEq)]
-pub struct FeedbackNote {
-    /// Session-clock time it was logged.
-    pub time: f64,
-    /// Key or speech.
-    pub source: FeedbackSource,
-    /// The value given to the learner.
-    pub value: f64,
-    /// What was said, for speech.
-    pub transcript: Option<String>,
 }

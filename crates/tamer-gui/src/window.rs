@@ -7,7 +7,9 @@
 //! and records each frame's time, from taking the input to the GPU having finished it.
 
 use crate::app::{AppConfig, GuiApp};
+use crate::recording::Recording;
 use crate::scene::SceneTarget;
+use crate::screens::replay::ReplayApp;
 use crate::worker::{SharedClock, Worker, WorkerConfig};
 use anyhow::Context as _;
 use egui::ViewportId;
@@ -58,6 +60,8 @@ pub struct WindowOptions {
     pub auto_start: Option<(String, bool)>,
     /// Press consent and continue automatically (demos, screenshots, benchmarks).
     pub auto_advance: bool,
+    /// Open the experimenter's dashboard at start.
+    pub dashboard: bool,
     /// Save a screenshot here when `run_seconds` are up, then close.
     pub screenshot: Option<PathBuf>,
     /// Close after this many seconds (with the screenshot, if one is asked for).
@@ -67,6 +71,63 @@ pub struct WindowOptions {
     pub bench_frames: Option<usize>,
     /// Window size in logical points.
     pub size: [f64; 2],
+    /// Show a recorded session in the replay viewer instead of the study screens.
+    pub replay: Option<ReplayOptions>,
+}
+
+/// What the replay viewer opens on.
+pub struct ReplayOptions {
+    /// The recorded session.
+    pub recording: Recording,
+    /// Session time to show first (default: the start).
+    pub at: Option<f64>,
+    /// Start playing at this speed (1, 4 or 16).
+    pub play: Option<f64>,
+}
+
+/// What the window shows: the study, or a recorded session.
+enum Content {
+    Study(Box<GuiApp>),
+    Replay(Box<ReplayApp>),
+}
+
+impl Content {
+    fn ui(&mut self, ui: &mut egui::Ui) {
+        match self {
+            Content::Study(app) => app.ui(ui),
+            Content::Replay(app) => app.ui(ui),
+        }
+    }
+
+    /// Whether the window may close now (a running session asks first).
+    fn request_close(&mut self) -> bool {
+        match self {
+            Content::Study(app) => app.request_close(),
+            Content::Replay(_) => true,
+        }
+    }
+
+    fn close_confirmed(&self) -> bool {
+        match self {
+            Content::Study(app) => app.close_confirmed(),
+            Content::Replay(_) => false,
+        }
+    }
+
+    /// Whether a scene is showing: the frames the benchmark counts.
+    fn shows_scene(&self) -> bool {
+        match self {
+            Content::Study(app) => app.on_training_screen(),
+            Content::Replay(app) => app.scene().is_some(),
+        }
+    }
+
+    fn orbit_for_benchmark(&mut self) {
+        match self {
+            Content::Study(app) => app.orbit_for_benchmark(),
+            Content::Replay(app) => app.orbit_for_benchmark(),
+        }
+    }
 }
 
 /// Frame times of `--bench-frames`, milliseconds.
@@ -168,7 +229,7 @@ struct Gfx {
     window: Arc<Window>,
     painter: Painter,
     egui: egui_winit::State,
-    app: GuiApp,
+    app: Content,
     adapter: String,
 }
 
@@ -258,6 +319,36 @@ impl Runner {
             None,
             painter.max_texture_side(),
         );
+        let app = match self.options.replay.take() {
+            Some(replay) => {
+                let mut app = ReplayApp::new(replay.recording, target);
+                app.dashboard_open = self.options.dashboard;
+                if let Some(t) = replay.at {
+                    app.seek(t);
+                }
+                if let Some(speed) = replay.play {
+                    app.play(speed);
+                }
+                Content::Replay(Box::new(app))
+            }
+            None => Content::Study(Box::new(self.study_app(&ctx, target, transcriber))),
+        };
+        Ok(Gfx {
+            window,
+            painter,
+            egui: egui_state,
+            app,
+            adapter,
+        })
+    }
+
+    fn study_app(
+        &self,
+        ctx: &egui::Context,
+        target: SceneTarget,
+        transcriber: TranscriberConfig,
+    ) -> GuiApp {
+        let o = &self.options;
         let clock: SharedClock = Arc::new(SystemClock::new());
         let worker = Worker::spawn(WorkerConfig {
             clock,
@@ -279,16 +370,11 @@ impl Runner {
             worker,
         );
         app.auto_advance = o.auto_advance;
+        app.set_dashboard_open(o.dashboard);
         if let Some((participant, resume)) = &o.auto_start {
             app.start_now(participant, *resume);
         }
-        Ok(Gfx {
-            window,
-            painter,
-            egui: egui_state,
-            app,
-            adapter,
-        })
+        app
     }
 
     fn frame(&mut self, event_loop: &ActiveEventLoop) {
@@ -335,7 +421,7 @@ impl Runner {
             captures,
             &g.window,
         );
-        let in_training = g.app.on_training_screen();
+        let in_training = g.app.shows_scene();
         if bench {
             if let Some(rs) = g.painter.render_state() {
                 let _ = rs.device.poll(wgpu::PollType::wait_indefinitely());

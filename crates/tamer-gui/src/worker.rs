@@ -6,7 +6,8 @@
 //! Speech has a thread of its own, so transcribing an utterance (hundreds of milliseconds)
 //! never holds up the agent's steps.
 
-use crate::view::{FeedbackNote, SessionView};
+use crate::stats::SessionStats;
+use crate::view::SessionView;
 use crossbeam_channel::{Receiver, Sender, never, unbounded};
 use std::collections::{BTreeMap, VecDeque};
 use std::io::{BufRead, BufReader, Seek, SeekFrom};
@@ -22,7 +23,7 @@ use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, SpokenFeedback, TranscriberConfig};
 use tamer_study::{
     Clock, Event, Input, MicrophoneMode, Protocol, Record, Session, UtteranceEvent, VirtualClock,
-    step, utterance_event,
+    read_log, step, utterance_event,
 };
 
 /// The session clock, shared by the worker, the microphone and (in tests) the test itself.
@@ -181,12 +182,10 @@ pub struct Published {
     pub session: Option<SessionInfo>,
     /// What the engine says to show.
     pub view: Option<SessionView>,
-    /// The most recent feedback events, oldest first.
-    pub feedback: Vec<FeedbackNote>,
     /// The last input the engine ignored and why (e.g. a key in a spoken condition).
     pub notice: Option<(f64, String)>,
-    /// Mean evaluation returns of the conditions done so far.
-    pub evaluations: Vec<(Condition, f64)>,
+    /// The dashboard's figures, from the log (shared: cloned only when they change).
+    pub stats: Arc<SessionStats>,
     /// The microphone.
     pub mic: MicState,
     /// The last meter reading, 0..1 (see [`tamer_audio::Level::meter_fraction`]).
@@ -210,9 +209,8 @@ impl Published {
             now,
             session: None,
             view: None,
-            feedback: Vec::new(),
             notice: None,
-            evaluations: Vec::new(),
+            stats: Arc::default(),
             mic: MicState::Off,
             level: 0.0,
             talking: false,
@@ -356,7 +354,13 @@ impl LogTail {
 struct Running {
     session: Session,
     tail: Option<LogTail>,
+    /// The block's latest steps (time, observation, action): the pairs feedback is about.
+    recent_steps: VecDeque<(f64, Vec<f64>, usize)>,
 }
+
+/// Steps kept for [`State::prediction_before`]: ten seconds at the usual 10 Hz, more than
+/// the longest gap between a speech onset and its score.
+const RECENT_STEPS: usize = 100;
 
 struct State {
     config: WorkerConfig,
@@ -489,9 +493,8 @@ impl State {
                 self.running = None;
                 self.published.session = None;
                 self.published.view = None;
-                self.published.feedback.clear();
                 self.published.notice = None;
-                self.published.evaluations.clear();
+                self.published.stats = Arc::default();
                 self.open_mic(MicrophoneMode::VoiceActivity);
             }
             Command::Tick => {}
@@ -533,12 +536,21 @@ impl State {
         };
         match result {
             Ok(session) => {
+                // A resumed session's dashboard starts from what its log already holds.
+                let stats = read_log(session.log_path())
+                    .map(|log| SessionStats::from_records(&log.records))
+                    .unwrap_or_default();
+                self.published.stats = Arc::new(stats);
                 let tail = LogTail::open(session.log_path()).ok();
                 self.published.session = Some(info(&session));
                 self.published.error = None;
                 self.open_mic(session.protocol().microphone);
                 self.instruments.clear();
-                self.running = Some(Running { session, tail });
+                self.running = Some(Running {
+                    session,
+                    tail,
+                    recent_steps: VecDeque::new(),
+                });
             }
             Err(e) => {
                 let hint = if request.resume {
@@ -552,11 +564,15 @@ impl State {
     }
 
     fn input(&mut self, input: Input) {
+        let prediction = self.prediction_before(&input);
         let clock = self.config.clock.clone();
         if let Some(r) = &mut self.running
             && let Err(e) = step(&mut r.session, input, &*clock)
         {
             self.published.error = Some(crate::error_text(&e));
+        }
+        if prediction.is_some() {
+            self.read_tail(prediction);
         }
     }
 
@@ -612,38 +628,69 @@ impl State {
 
     fn tick(&mut self) {
         self.input(Input::Tick);
+        self.read_tail(None);
+    }
+
+    /// Takes the log's new records: the HUD's feedback and notices, the dashboard's figures
+    /// and the steps feedback is about. `prediction` is H's prediction for the feedback the
+    /// input just applied, if it gave one.
+    fn read_tail(&mut self, mut prediction: Option<f64>) {
         let Some(r) = &mut self.running else { return };
         let records = r.tail.as_mut().map(LogTail::read_new).unwrap_or_default();
         for record in records {
+            if !matches!(record.event, Event::EnvStep { .. }) {
+                Arc::make_mut(&mut self.published.stats).add(&record);
+            }
             match record.event {
-                Event::Feedback {
-                    source,
-                    value,
-                    transcript,
+                Event::StageStarted { .. } => r.recent_steps.clear(),
+                Event::EnvStep {
+                    observation,
+                    action,
                     ..
                 } => {
-                    let feedback = &mut self.published.feedback;
-                    feedback.push(FeedbackNote {
-                        time: record.time,
-                        source,
-                        value,
-                        transcript,
-                    });
-                    if feedback.len() > 16 {
-                        feedback.remove(0);
+                    if r.recent_steps.len() == RECENT_STEPS {
+                        r.recent_steps.pop_front();
+                    }
+                    r.recent_steps.push_back((record.time, observation, action));
+                }
+                Event::Feedback { .. } => {
+                    if let Some(p) = prediction.take() {
+                        Arc::make_mut(&mut self.published.stats).add_prediction(p);
                     }
                 }
                 Event::Ignored { input, reason } => {
                     self.published.notice = Some((record.time, format!("{input}: {reason}")));
                 }
-                Event::Evaluation {
-                    condition,
-                    mean_return,
-                    ..
-                } => self.published.evaluations.push((condition, mean_return)),
                 _ => {}
             }
         }
+    }
+
+    /// H's prediction, before the update, for the state-action pair that was on screen when
+    /// the feedback `input` would give is credited from (the key press, or the speech
+    /// onset): the teacher's consistency on the dashboard compares each verdict with it.
+    /// Steps due before the input are taken first, as [`step`] itself would take them.
+    fn prediction_before(&mut self, input: &Input) -> Option<f64> {
+        let credited_from = match input {
+            Input::Key(_) => None,
+            Input::Utterance(UtteranceEvent::Scored { onset, .. }) => Some(*onset),
+            _ => return None,
+        };
+        let clock = self.config.clock.clone();
+        let r = self.running.as_mut()?;
+        r.session.training()?;
+        if let Err(e) = step(&mut r.session, Input::Tick, &*clock) {
+            self.published.error = Some(crate::error_text(&e));
+            return None;
+        }
+        self.read_tail(None);
+        let r = self.running.as_ref()?;
+        let now = r.session.time(&*clock);
+        // Utterance times are on the caller's clock; the log's on the session's.
+        let at = credited_from.map_or(now, |onset| onset + (now - clock.now()));
+        let (_, observation, action) = r.recent_steps.iter().rev().find(|(t, ..)| *t <= at)?;
+        let h = r.session.training()?.learner().predict(observation).ok()?;
+        h.get(*action).copied()
     }
 
     fn publish(&mut self) {

@@ -79,3 +79,44 @@ pub fn shows(h: &Harness<'static, GuiApp>, text: &str) -> bool {
     use egui_kittest::kittest::Queryable;
     h.query_all_by_label_contains(text).next().is_some()
 }
+
+/// Presses `key` (through egui's input) and lets the worker handle it.
+pub fn press(h: &mut Harness<'static, GuiApp>, key: egui::Key) {
+    h.key_press(key);
+    h.run_steps(1);
+    sync(h);
+}
+
+/// The demo session driven to the first condition's training with feedback on the way:
+/// a few seconds on each text screen, keys at known times in practice (which ends after its one 20 s episode) and in the
+/// deep-tamer block, whose first episode then completes. Returns the log.
+pub fn scripted_demo_session(h: &mut Harness<'static, GuiApp>, clock: &ManualClock) -> PathBuf {
+    use egui::Key::{ArrowDown, ArrowUp, PageDown, PageUp};
+    // A few seconds on each text screen, as a reader takes.
+    click(h, "Start session");
+    advance(h, clock, 2.0);
+    click(h, "I agree: continue");
+    advance(h, clock, 2.0);
+    click(h, "Continue");
+    assert!(shows(h, "Practice (Teaching with keys)"));
+    for (wait, key) in [
+        (1.0, ArrowUp),
+        (2.0, PageDown),
+        (2.0, ArrowUp),
+        (3.0, ArrowDown),
+        (3.0, PageUp),
+    ] {
+        advance(h, clock, wait);
+        press(h, key);
+    }
+    advance(h, clock, 12.0);
+    assert!(shows(h, "Next: Teaching with keys"), "practice ended");
+    advance(h, clock, 3.0);
+    click(h, "Continue");
+    for (wait, key) in [(1.0, ArrowUp), (1.5, ArrowUp), (2.0, ArrowDown)] {
+        advance(h, clock, wait);
+        press(h, key);
+    }
+    advance(h, clock, 20.0);
+    h.state().published().session.clone().unwrap().log_path
+}
