@@ -9,7 +9,7 @@ use super::{feedback_color, minutes_seconds};
 use crate::stats::{BlockStats, FeedbackMark, SessionStats};
 use crate::worker::Published;
 use egui::{Color32, RichText, Ui};
-use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
+use egui_plot::{Line, Plot, PlotPoints, Points};
 use tamer_study::{FeedbackSource, Status};
 use tamer_training::HaltReason;
 
@@ -47,8 +47,9 @@ fn contents(ui: &mut Ui, data: &DashboardData<'_>) {
     ui.heading("Dashboard");
     ui.strong("Learning");
     learning_curve(ui, stats);
-    for b in &stats.blocks {
-        ui.label(block_line(b));
+    // The lines' names in their colours, in place of a legend (whose fill costs).
+    for (i, b) in stats.blocks.iter().enumerate() {
+        ui.colored_label(block_color(i), block_line(b));
     }
     ui.separator();
     ui.strong("Feedback");
@@ -78,28 +79,51 @@ pub fn block_line(b: &BlockStats) -> String {
     line
 }
 
-fn learning_curve(ui: &mut Ui, stats: &SessionStats) {
-    Plot::new("learning-curve")
-        .height(140.0)
-        .legend(Legend::default())
+/// The learning curve's colour for the `i`-th block.
+fn block_color(i: usize) -> Color32 {
+    const COLORS: [Color32; 5] = [
+        Color32::from_rgb(120, 120, 120),
+        Color32::from_rgb(40, 110, 200),
+        Color32::from_rgb(220, 120, 20),
+        Color32::from_rgb(40, 160, 90),
+        Color32::from_rgb(170, 60, 170),
+    ];
+    COLORS[i % COLORS.len()]
+}
+
+/// A plot without a background fill or grid lines: under a software rasteriser every
+/// drawn pixel costs, and the participant's frame pays for the experimenter's panel.
+fn plot(id: &str, height: f32) -> Plot<'_> {
+    Plot::new(id)
+        .height(height)
+        .show_background(false)
+        .show_grid(false)
         .allow_drag(false)
         .allow_zoom(false)
         .allow_scroll(false)
+}
+
+fn learning_curve(ui: &mut Ui, stats: &SessionStats) {
+    plot("learning-curve", 140.0)
         .x_axis_label("episode")
         .y_axis_label("return")
         .show(ui, |plot| {
-            for b in &stats.blocks {
+            for (i, b) in stats.blocks.iter().enumerate() {
                 let points: Vec<[f64; 2]> = b
                     .returns
                     .iter()
                     .enumerate()
                     .map(|(i, r)| [i as f64 + 1.0, *r])
                     .collect();
-                plot.line(Line::new(b.name.clone(), PlotPoints::from(points)));
+                plot.line(
+                    Line::new(b.name.clone(), PlotPoints::from(points)).color(block_color(i)),
+                );
                 if let Some(e) = b.evaluation {
                     let x = b.returns.len() as f64 + 1.0;
                     plot.points(
-                        Points::new(format!("{} evaluation", b.name), vec![[x, e]]).radius(5.0),
+                        Points::new(format!("{} evaluation", b.name), vec![[x, e]])
+                            .radius(5.0)
+                            .color(block_color(i)),
                     );
                 }
             }
@@ -185,11 +209,7 @@ fn feedback_timeline(ui: &mut Ui, b: &BlockStats, now: f64) {
         })
         .collect();
     let end = (b.ended.unwrap_or(now) - started) / 60.0;
-    Plot::new("feedback-timeline")
-        .height(110.0)
-        .allow_drag(false)
-        .allow_zoom(false)
-        .allow_scroll(false)
+    plot("feedback-timeline", 110.0)
         .include_x(0.0)
         .include_x(end.max(0.5))
         .include_y(-2.2)

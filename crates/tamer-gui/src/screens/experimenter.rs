@@ -40,6 +40,12 @@ impl ExperimenterBar {
                 (view.stage.0 + 1).min(view.stage.1),
                 view.stage.1
             ));
+            if let Some(delay) = view.reaction_delay {
+                ui.label(format!("Reaction delay (practice): {delay:.2} s"))
+                    .on_hover_text(
+                        "Feedback is credited to what was on screen around this long before it.",
+                    );
+            }
             ui.toggle_value(&mut self.dashboard_open, "Dashboard")
                 .on_hover_text("The experimenter's figures (Ctrl+D)");
             ui.with_layout(Layout::right_to_left(Align::Center), |ui| {
