@@ -22,13 +22,13 @@ const BOUNDARY: &str = "|";
 /// How many words before a mention a negator still applies to it ("don't go to the left").
 const NEGATION_REACH: usize = 4;
 
-/// What an utterance says.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Parse {
-    /// The advised action (an index into the environment's actions), if any.
-    pub advice: Option<usize>,
+/// Advice an utterance gives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Advice {
+    /// The advised action (an index into the environment's actions).
+    pub action: usize,
     /// Whether words remain besides the advice and filler: a verdict for the sentiment model
-    /// ("no, go left" judges and advises; "go left" only advises).
+    /// too ("no, go left" judges and advises; "go left" only advises).
     pub judges: bool,
 }
 
@@ -102,8 +102,8 @@ enum Role {
 }
 
 impl AdviceVocabulary {
-    /// Reads `text` (a transcript); see the module doc for how.
-    pub fn parse(&self, text: &str) -> Parse {
+    /// The advice in `text` (a transcript), if any; see the module doc for how.
+    pub fn parse(&self, text: &str) -> Option<Advice> {
         let words = self.joined(
             tokens(text)
                 .into_iter()
@@ -156,7 +156,7 @@ impl AdviceVocabulary {
             .iter()
             .any(|r| matches!(r, Role::Open | Role::Verdict))
             || mentions.iter().any(|(_, _, _, negated)| *negated);
-        Parse { advice, judges }
+        advice.map(|action| Advice { action, judges })
     }
 
     /// `word` as meant: a known mishearing replaced, a near miss or a sound-alike of a
@@ -248,7 +248,7 @@ mod tests {
 
     fn advice(env: EnvKind, text: &str) -> Option<String> {
         let v = AdviceVocabulary::builtin(env);
-        v.parse(text).advice.map(|a| v.action_name(a).to_owned())
+        v.parse(text).map(|a| v.action_name(a.action).to_owned())
     }
 
     #[test]
@@ -319,12 +319,12 @@ mod tests {
     #[test]
     fn an_utterance_judges_when_words_remain_beside_the_advice() {
         let v = AdviceVocabulary::builtin(EnvKind::MountainCar);
-        assert!(!v.parse("go left").judges);
-        assert!(!v.parse("a bit more to the left please").judges);
-        assert!(v.parse("no, go left").judges);
-        assert!(v.parse("good, now right").judges);
-        assert!(v.parse("don't go left").judges);
-        assert!(v.parse("great job").judges);
-        assert_eq!(v.parse("great job").advice, None);
+        let judges = |text| v.parse(text).unwrap().judges;
+        assert!(!judges("go left"));
+        assert!(!judges("a bit more to the left please"));
+        assert!(judges("no, go left"));
+        assert!(judges("good, now right"));
+        assert!(judges("don't go left, go right"));
+        assert_eq!(v.parse("great job"), None);
     }
 }

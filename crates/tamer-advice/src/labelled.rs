@@ -89,8 +89,7 @@ pub fn score_labelled(
         }
         let got = vocabulary
             .parse(&phrase.text)
-            .advice
-            .map(|i| vocabulary.action_name(i).to_owned());
+            .map(|a| vocabulary.action_name(a.action).to_owned());
         let counts = match phrase.action {
             Some(_) => &mut score.advice,
             None => &mut score.none,

@@ -1,9 +1,9 @@
 //! Spoken advice: "go left", "no, push right", "stop there" — which action an utterance tells
 //! the agent to take, as opposed to how well it did.
 //!
-//! - The path: a transcript -> [`AdviceVocabulary::parse`] -> a [`Parse`]: the advised action
-//!   (an index into the environment's action table) or none, and whether the utterance also
-//!   judges (has words beyond the advice, which the sentiment model then scores).
+//! - The path: a transcript -> [`AdviceVocabulary::parse`] -> an [`Advice`] or none: the
+//!   advised action (an index into the environment's action table), and whether the utterance
+//!   also judges (has words beyond the advice, which the sentiment model then scores).
 //! - Each environment declares what advises which of its actions in
 //!   `assets/advice/<env>.json` ([`AdviceVocabulary::builtin`]): synonyms, Whisper's
 //!   mishearings, phrases that judge rather than advise ("that's right", "stop that"),
@@ -16,10 +16,10 @@
 //! use tamer_advice::AdviceVocabulary;
 //! use tamer_env::EnvKind;
 //! let vocabulary = AdviceVocabulary::builtin(EnvKind::MountainCar);
-//! let parse = vocabulary.parse("No, go left!");
-//! assert_eq!(vocabulary.action_name(parse.advice.unwrap()), "push_left");
-//! assert!(parse.judges); // "no" is a verdict too
-//! assert_eq!(vocabulary.parse("good job").advice, None);
+//! let advice = vocabulary.parse("No, go left!").unwrap();
+//! assert_eq!(vocabulary.action_name(advice.action), "push_left");
+//! assert!(advice.judges); // "no" is a verdict too
+//! assert_eq!(vocabulary.parse("good job"), None);
 //! ```
 #![warn(missing_docs)]
 
@@ -27,6 +27,6 @@ mod grammar;
 mod labelled;
 mod vocabulary;
 
-pub use grammar::Parse;
+pub use grammar::Advice;
 pub use labelled::{LabelledPhrase, Score, read_labelled, score_labelled};
 pub use vocabulary::{AdviceVocabulary, VocabularyError};
