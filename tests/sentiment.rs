@@ -225,3 +225,40 @@ fn a_corrupt_model_says_to_run_the_install() {
     );
     assert!(stderr.contains("tamer-lab models install"), "{stderr}");
 }
+
+#[test]
+fn score_with_an_environment_says_which_action_a_text_advises_and_scores_only_verdicts() {
+    installed_models();
+    let texts = ["go left", "no, go left!", "great job", "more to the right"];
+    let output = tamer_lab()
+        .args(["score", "--env", "mountain-car", "--json"])
+        .args(texts)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(output.stdout)
+        .unwrap()
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 4);
+    let advice: Vec<Option<&str>> = lines.iter().map(|l| l["advice"].as_str()).collect();
+    assert_eq!(
+        advice,
+        [
+            Some("push_left"),
+            Some("push_left"),
+            None,
+            Some("push_right")
+        ]
+    );
+    // Advice alone is no verdict; "no, ..." is a negative one, "great job" a positive one.
+    assert!(lines[0]["score"].is_null(), "{}", lines[0]);
+    assert!(lines[1]["score"].as_f64().unwrap() < 0.0, "{}", lines[1]);
+    assert!(lines[2]["score"].as_f64().unwrap() > 0.0, "{}", lines[2]);
+    assert!(lines[3]["score"].is_null(), "{}", lines[3]);
+}

@@ -69,6 +69,8 @@ pub struct SessionView {
     pub snapshot: Option<Snapshot>,
     /// The last utterance's transcript and score.
     pub last_utterance: Option<(String, f64)>,
+    /// The action the last utterance advised, and whether its score counted too.
+    pub last_advice: Option<(String, bool)>,
     /// Completed episodes and the episode budget.
     pub episodes: Option<(u32, Option<u32>)>,
     /// Seconds of training left.
@@ -115,6 +117,7 @@ impl SessionView {
             status: view.status,
             snapshot: view.snapshot.clone(),
             last_utterance: view.last_utterance.map(|(t, s)| (t.to_owned(), s)),
+            last_advice: view.last_advice.map(|(a, j)| (a.to_owned(), j)),
             episodes: view.episodes,
             time_left: view.time_left,
             reaction_delay: view.reaction_delay,

@@ -55,6 +55,10 @@ pub struct AdviceConfig {
     pub advised_label: f64,
     /// The label H is trained towards for every other action at the same states.
     pub other_label: f64,
+    /// Also train the advised action above the others at every state it was taken in
+    /// while followed (one window when the advice ends): the teacher asked for it there,
+    /// not only at the state they saw when they spoke.
+    pub train_followed: bool,
 }
 
 impl Default for AdviceConfig {
@@ -65,6 +69,7 @@ impl Default for AdviceConfig {
             follow_radius: 0.0,
             advised_label: 1.0,
             other_label: -1.0,
+            train_followed: true,
         }
     }
 }

@@ -47,12 +47,14 @@ pub struct AdviceEvent {
 }
 
 /// Advice being followed by [`Learner::act`].
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 struct Following {
     action: usize,
     moves_left: u32,
     /// The state on screen when the advice came.
     from: Option<Observation>,
+    /// The states the advised action was taken in ([`crate::AdviceConfig::train_followed`]).
+    visited: Vec<Observation>,
 }
 
 /// What a call that may train reports.
@@ -280,8 +282,10 @@ impl Learner {
     /// last pair shown at or before it), so no window spans an episode boundary: a verdict
     /// on a fresh start is not about how the last episode ended, and a verdict on the end
     /// that is scored after the next episode began (speech) still credits the ended one.
-    pub fn start_episode(&mut self) {
+    pub fn start_episode(&mut self) -> Result<(), LearnerError> {
+        self.stop_following()?;
         self.episode += 1;
+        Ok(())
     }
 
     /// Credits a feedback event to the recent pairs (the configured window), stores the
@@ -411,40 +415,77 @@ impl Learner {
                 value: advice.time,
             });
         }
+        self.stop_following()?;
         self.following = Some(Following {
             action: advice.action,
             moves_left: config.follow_steps,
             from: self.history.back().map(|e| e.obs),
+            visited: Vec::new(),
         });
         let credited = self.credited(advice.time);
         let report = self.report(credited.len(), None);
         if credited.is_empty() {
             return Ok(report);
         }
-        let window = FeedbackWindow {
-            pairs: credited
+        let window = self.advice_window(advice.action, credited);
+        self.learn_from(window, report)
+    }
+
+    /// The window that trains `advised` above the other actions at `states`.
+    fn advice_window(&self, advised: usize, states: Vec<(Experience, f64)>) -> FeedbackWindow {
+        let a = &self.config.advice;
+        let actions = self.network.num_actions();
+        FeedbackWindow {
+            pairs: states
                 .into_iter()
                 .flat_map(|(e, weight)| {
                     (0..actions).map(move |action| CreditedPair {
                         obs: e.obs,
                         action,
                         weight,
-                        h: if action == advice.action {
-                            config.advised_label
+                        h: if action == advised {
+                            a.advised_label
                         } else {
-                            config.other_label
+                            a.other_label
                         },
                     })
                 })
                 .collect(),
+        }
+    }
+
+    /// Ends the advice being followed; with [`crate::AdviceConfig::train_followed`], H learns
+    /// the advised action at the states it was taken in, each weighing 1 / their number.
+    fn stop_following(&mut self) -> Result<(), LearnerError> {
+        let Some(following) = self.following.take() else {
+            return Ok(());
         };
-        self.learn_from(window, report)
+        let n = following.visited.len();
+        if !self.config.advice.train_followed || n == 0 {
+            return Ok(());
+        }
+        let states = (following.visited.into_iter())
+            .map(|obs| {
+                let e = Experience {
+                    obs,
+                    action: following.action,
+                    time: 0.0,
+                    episode: self.episode,
+                };
+                (e, 1.0 / n as f64)
+            })
+            .collect();
+        let window = self.advice_window(following.action, states);
+        let report = self.report(n, None);
+        self.learn_from(window, report).map(|_| ())
     }
 
     /// The advised action, while advice given earlier still holds in `obs`.
-    fn advised_move(&mut self, obs: &[f64]) -> Option<usize> {
+    fn advised_move(&mut self, obs: &[f64]) -> Result<Option<usize>, LearnerError> {
         let radius = self.config.advice.follow_radius;
-        let following = self.following.as_mut()?;
+        let Some(following) = self.following.as_mut() else {
+            return Ok(None);
+        };
         let moved_on = radius > 0.0
             && following.from.is_some_and(|from| {
                 let d2: f64 = (from.as_slice().iter().zip(obs))
@@ -454,11 +495,12 @@ impl Learner {
                 d2.sqrt() > radius
             });
         if following.moves_left == 0 || moved_on {
-            self.following = None;
-            return None;
+            self.stop_following()?;
+            return Ok(None);
         }
         following.moves_left -= 1;
-        Some(following.action)
+        following.visited.push(Observation::from_slice(obs));
+        Ok(Some(following.action))
     }
 
     /// Counts an environment step; every `replay_every` steps runs [`Learner::replay`].
@@ -539,7 +581,7 @@ impl Learner {
     /// [`Learner::give_advice`]), the advised action.
     pub fn act(&mut self, obs: &[f64]) -> Result<usize, LearnerError> {
         let x = self.normalised(obs)?;
-        if let Some(action) = self.advised_move(obs) {
+        if let Some(action) = self.advised_move(obs)? {
             return Ok(action);
         }
         let eps = self.config.exploration_epsilon;
@@ -906,7 +948,7 @@ mod tests {
         for i in 0..8 {
             learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
         }
-        learner.start_episode();
+        learner.start_episode().unwrap();
         // Until the next episode's first step is shown, the ended episode is on screen.
         assert_eq!(feedback(&mut learner, 0.85), 8);
         for i in 9..12 {

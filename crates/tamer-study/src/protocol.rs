@@ -194,6 +194,8 @@ pub struct Texts {
     pub speech: String,
     /// Added before a pause condition.
     pub pauses: String,
+    /// Added before a condition whose learner takes spoken advice.
+    pub advice: String,
     /// The last screen.
     pub debrief: String,
 }
@@ -210,6 +212,9 @@ impl Default for Texts {
                 .into(),
             speech: "Give feedback by speaking: tell the agent how well it is doing.".into(),
             pauses: "The agent pauses while you give feedback.".into(),
+            advice: "You can also tell it what to do, in words like \"go left\": it follows \
+                     your advice for a moment and learns from it."
+                .into(),
             debrief: "Thank you for taking part.".into(),
         }
     }

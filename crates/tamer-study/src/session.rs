@@ -195,6 +195,9 @@ pub struct View<'a> {
     pub snapshot: Option<Snapshot>,
     /// The last utterance's transcript and score.
     pub last_utterance: Option<(&'a str, f64)>,
+    /// The action the last utterance advised (`push_left`), and whether its score was
+    /// feedback too; `None` when it advised nothing or the condition takes no advice.
+    pub last_advice: Option<(&'a str, bool)>,
     /// Completed episodes of the current block and its episode budget.
     pub episodes: Option<(u32, Option<u32>)>,
     /// Seconds of training left, where the block has a time budget.
@@ -219,6 +222,7 @@ pub struct Session {
     watching: bool,
     problems: Option<String>,
     last_utterance: Option<(String, f64)>,
+    last_advice: Option<(String, bool)>,
     ended: Option<Outcome>,
     /// Session time minus the caller's clock: 0 for a new session; a resumed session
     /// continues from its last logged time so the log and the learner's clock never go back.
@@ -557,6 +561,7 @@ impl Session {
             training: None,
             problems: None,
             last_utterance: None,
+            last_advice: None,
             ended: None,
             time_offset,
             watching: false,
@@ -855,6 +860,7 @@ impl Session {
                     credited_pairs,
                     judged,
                 } => {
+                    self.last_advice = Some((action_name.clone(), judged));
                     let transcript = source.and_then(|(_, t)| t).map(str::to_owned);
                     (
                         time,
@@ -988,6 +994,10 @@ impl Session {
                         text.push_str("\n\n");
                         text.push_str(&texts.pauses);
                     }
+                    if c.spoken() && self.protocol.learner_for(c).advice.enabled {
+                        text.push_str("\n\n");
+                        text.push_str(&texts.advice);
+                    }
                     Screen::Instructions {
                         block: *block,
                         text,
@@ -1023,6 +1033,7 @@ impl Session {
             status,
             snapshot: t.map(TrainingLoop::snapshot),
             last_utterance: self.last_utterance.as_ref().map(|(s, v)| (s.as_str(), *v)),
+            last_advice: self.last_advice.as_ref().map(|(a, j)| (a.as_str(), *j)),
             episodes,
             time_left,
             reaction_delay: self.reaction_delay,
@@ -1178,6 +1189,7 @@ impl Session {
                     .is_some_and(|t| t.block().condition().spoken());
                 if spoken && score.is_finite() {
                     self.last_utterance = Some((transcript.clone(), score.clamp(-2.0, 2.0)));
+                    self.last_advice = None;
                 }
                 Some(transcript.clone())
             }

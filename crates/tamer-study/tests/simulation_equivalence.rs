@@ -2,7 +2,7 @@
 //! session whose script has a simulated teacher, and `tamer_training::simulation::run_seed`
 //! with the same seed, condition and teacher, take the same actions, deliver the same
 //! feedback (time, value, credited pairs) and score the same evaluation returns, bit for
-//! bit, in all four conditions on both environments.
+//! bit, in all five conditions on both environments.
 use std::path::{Path, PathBuf};
 use tamer_env::EnvKind;
 use tamer_learner::Condition;
@@ -100,6 +100,21 @@ fn study_trace(env: EnvKind, condition: Condition) -> (Vec<TraceEvent>, Vec<f64>
                     credited_pairs: *credited_pairs,
                 });
             }
+            Event::Advice {
+                condition: Some(_),
+                action,
+                advice_time,
+                credited_pairs,
+                ..
+            } => {
+                let origin = origin.expect("a step comes first");
+                trace.push(TraceEvent::Advice {
+                    time: micros(r.time - origin),
+                    action: *action,
+                    credited_from: micros(advice_time - origin),
+                    credited_pairs: *credited_pairs,
+                });
+            }
             Event::Evaluation { returns: r, .. } => returns = r.clone(),
             _ => {}
         }
@@ -157,6 +172,16 @@ fn check(env: EnvKind, condition: Condition) {
         feedback >= 5,
         "{env:?} {condition:?}: only {feedback} feedback events"
     );
+    let advice = (study.iter())
+        .filter(|e| matches!(e, TraceEvent::Advice { .. }))
+        .count();
+    if condition == Condition::NlpAdvice {
+        // The expert advises on half of what it says (the arm's two short episodes hear
+        // few phrases).
+        assert!(advice >= 2, "{env:?}: only {advice} pieces of advice");
+    } else {
+        assert_eq!(advice, 0, "{env:?} {condition:?}");
+    }
     if let Some(i) = study.iter().zip(&simulated).position(|(a, b)| a != b) {
         panic!(
             "{env:?} {condition:?}: event {i} differs: study {:?}, simulated {:?}",
@@ -206,4 +231,14 @@ fn reach_nlp_is_the_same_in_the_study_and_the_simulator() {
 #[test]
 fn reach_nlp_pauses_is_the_same_in_the_study_and_the_simulator() {
     check(EnvKind::Reach, Condition::NlpPauses);
+}
+
+#[test]
+fn mountain_car_nlp_advice_is_the_same_in_the_study_and_the_simulator() {
+    check(EnvKind::MountainCar, Condition::NlpAdvice);
+}
+
+#[test]
+fn reach_nlp_advice_is_the_same_in_the_study_and_the_simulator() {
+    check(EnvKind::Reach, Condition::NlpAdvice);
 }

@@ -462,6 +462,74 @@ mod tests {
     }
 
     #[test]
+    fn an_advising_teacher_advises_its_share_and_names_a_wrong_action_at_its_rate() {
+        let mut person = PersonModel::expert();
+        person.feedback_probability = 1.0;
+        person.advice_share = 0.5;
+        person.wrong_advice_probability = 0.2;
+        let inner = SimulatedTeacher::new(Arc::new(Fixed), person, 11).unwrap();
+        let actions = AdviceActions {
+            env: "mountain-car".into(),
+            actions: ["push_left", "no_push", "push_right"]
+                .map(String::from)
+                .to_vec(),
+        };
+        let bank = PhraseBank::builtin();
+        let mut teacher = VerbalTeacher::new(inner, bank.clone(), 0.35, 0.0)
+            .advising(actions)
+            .unwrap();
+        let (mut said, mut advised, mut wrong) = (0, 0, 0);
+        for i in 0..40_000 {
+            let Some(f) = teacher.watch(&[0.0], 1, i as f64 * 0.1).unwrap() else {
+                continue;
+            };
+            said += 1;
+            let text = &f.utterance.as_ref().unwrap().text;
+            if let Some(action) = f.advice {
+                advised += 1;
+                // Fixed's best action is 0 (push_left) everywhere.
+                wrong += usize::from(action != 0);
+                let meant = &bank
+                    .phrases()
+                    .iter()
+                    .find(|p| &p.text == text)
+                    .unwrap()
+                    .advice;
+                let name = ["push_left", "no_push", "push_right"][action];
+                assert_eq!(meant.get("mountain-car").map(String::as_str), Some(name));
+            } else {
+                let phrase = bank.phrases().iter().find(|p| &p.text == text).unwrap();
+                assert!(phrase.advice.is_empty(), "{text}");
+            }
+        }
+        // Half of about 6000 phrases advise (sd about 40); a fifth of those are wrong.
+        let share = advised as f64 / said as f64;
+        assert!((0.47..0.53).contains(&share), "{share} of {said}");
+        let wrong_share = wrong as f64 / advised as f64;
+        assert!(
+            (0.17..0.23).contains(&wrong_share),
+            "{wrong_share} of {advised}"
+        );
+    }
+
+    #[test]
+    fn an_advising_teacher_needs_a_phrase_for_every_action() {
+        let inner = SimulatedTeacher::new(Arc::new(Fixed), PersonModel::expert(), 1).unwrap();
+        let actions = AdviceActions {
+            env: "mountain-car".into(),
+            actions: vec!["push_left".into(), "jump".into()],
+        };
+        let err = VerbalTeacher::new(inner, PhraseBank::builtin(), 0.35, 0.0)
+            .advising(actions)
+            .err()
+            .unwrap();
+        assert!(
+            err.contains("no phrase advising jump in mountain-car"),
+            "{err}"
+        );
+    }
+
+    #[test]
     fn a_bank_missing_a_rating_is_rejected() {
         let err =
             PhraseBank::from_json(r#"{"phrases": [{"rating": 2, "text": "great"}]}"#).unwrap_err();

@@ -324,6 +324,30 @@ mod tests {
     use super::*;
 
     #[test]
+    fn every_advice_phrase_of_the_bank_is_read_as_the_action_it_means() {
+        let bank = PhraseBank::builtin();
+        let mut checked = 0;
+        for env in EnvKind::ALL {
+            let vocabulary = tamer_advice::AdviceVocabulary::builtin(env);
+            for phrase in bank.phrases() {
+                if let Some(action) = phrase.advice.get(env.id()) {
+                    let heard = vocabulary.parse(&phrase.text).expect("advice");
+                    assert_eq!(
+                        vocabulary.action_name(heard.action),
+                        action,
+                        "{}",
+                        phrase.text
+                    );
+                    assert!(!heard.judges, "{}", phrase.text);
+                    checked += 1;
+                }
+            }
+        }
+        // Three actions of the car and seven of the arm, each with a phrase or more.
+        assert!(checked >= 10, "{checked}");
+    }
+
+    #[test]
     fn the_nearest_key_of_the_verdicts_sign_is_pressed() {
         let keys = vec![
             ("ArrowDown".to_string(), -1.0),

@@ -372,7 +372,7 @@ impl TrainingLoop {
                 } => {
                     let t = seconds(self.block_time(*time));
                     if *starts_episode {
-                        self.learner.start_episode();
+                        self.learner.start_episode()?;
                     }
                     if let Some(log) = self.practice.as_mut() {
                         log.record_step(t, observation, *action);
@@ -601,7 +601,7 @@ impl TrainingLoop {
     fn env_step(&mut self, at: Micros) -> Result<(), TrainingError> {
         let obs = self.env.observation();
         if self.env.elapsed_steps() == 0 {
-            self.learner.start_episode();
+            self.learner.start_episode()?;
         }
         let action = self.learner.act(obs.as_slice())?;
         self.learner

@@ -338,15 +338,22 @@ fn hud(
     if last.scoring > 0 {
         ui.label("Scoring what you said...");
     }
-    match &view.last_utterance {
-        Some((text, score)) => {
+    match (&view.last_utterance, &view.last_advice) {
+        (Some((text, score)), Some((action, judged))) => {
+            let action = action.replace('_', " ");
+            ui.label(RichText::new(format!("Heard: \"{text}\" -> {action}")).size(20.0));
+            if *judged {
+                ui.label(format!("Score: {score:+.2}"));
+            }
+        }
+        (Some((text, score)), None) => {
             ui.label(format!("Last heard: \"{text}\""));
             ui.label(format!("Score: {score:+.2}"));
         }
-        None if condition.spoken() => {
+        (None, _) if condition.spoken() => {
             ui.label("Last heard: nothing yet");
         }
-        None => {}
+        (None, _) => {}
     }
     if let Some(NO_WORDS) = last.heard.as_ref().and_then(Heard::discarded)
         && condition.spoken()
