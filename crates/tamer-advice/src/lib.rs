@@ -8,9 +8,9 @@
 //!   `assets/advice/<env>.json` ([`AdviceVocabulary::builtin`]): synonyms, Whisper's
 //!   mishearings, phrases that judge rather than advise ("that's right", "stop that"),
 //!   negators ("don't go left" advises nothing) and filler words.
-//! - The reading is a small grammar over those words, not the sentence encoder: the encoder's
-//!   embeddings of "go left" and "go right" are nearly the same sentence, while a word list
-//!   tells them apart exactly and says why it decided (RESULTS.md has the comparison).
+//! - The reading is a small grammar over those words, not the sentence encoder: the encoder
+//!   places "go left" close to "go right", while a word list tells them apart exactly and says
+//!   why it decided (`examples/encoder_baseline.rs` measures both; RESULTS.md has the figures).
 //!
 //! ```
 //! use tamer_advice::AdviceVocabulary;
