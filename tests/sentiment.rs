@@ -121,11 +121,12 @@ fn score_prints_one_json_object_per_text_with_the_right_signs() {
     );
 }
 
-#[test]
-fn empty_and_emoji_only_texts_get_no_score_and_say_why() {
-    installed_models();
+/// `tamer-lab score --json OPTIONS TEXTS`: one JSON object per text; the command must succeed.
+fn score_json(options: &[&str], texts: &[&str]) -> Vec<serde_json::Value> {
     let output = tamer_lab()
-        .args(["score", "--json", "", "   ", "👎", "🙂👍", "good 👍"])
+        .args(["score", "--json"])
+        .args(options)
+        .args(texts)
         .output()
         .unwrap();
     assert!(
@@ -133,11 +134,17 @@ fn empty_and_emoji_only_texts_get_no_score_and_say_why() {
         "{}",
         String::from_utf8_lossy(&output.stderr)
     );
-    let lines: Vec<serde_json::Value> = String::from_utf8(output.stdout)
+    String::from_utf8(output.stdout)
         .unwrap()
         .lines()
         .map(|line| serde_json::from_str(line).unwrap())
-        .collect();
+        .collect()
+}
+
+#[test]
+fn empty_and_emoji_only_texts_get_no_score_and_say_why() {
+    installed_models();
+    let lines = score_json(&[], &["", "   ", "👎", "🙂👍", "good 👍"]);
     assert_eq!(lines.len(), 5);
     for line in &lines[..4] {
         assert!(line["score"].is_null(), "{line}");
@@ -230,21 +237,7 @@ fn a_corrupt_model_says_to_run_the_install() {
 fn score_with_an_environment_says_which_action_a_text_advises_and_scores_only_verdicts() {
     installed_models();
     let texts = ["go left", "no, go left!", "great job", "more to the right"];
-    let output = tamer_lab()
-        .args(["score", "--env", "mountain-car", "--json"])
-        .args(texts)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let lines: Vec<serde_json::Value> = String::from_utf8(output.stdout)
-        .unwrap()
-        .lines()
-        .map(|line| serde_json::from_str(line).unwrap())
-        .collect();
+    let lines = score_json(&["--env", "mountain-car"], &texts);
     assert_eq!(lines.len(), 4);
     let advice: Vec<Option<&str>> = lines.iter().map(|l| l["advice"].as_str()).collect();
     assert_eq!(

@@ -196,7 +196,7 @@ impl Learner {
         &self.config
     }
 
-    /// Feedback events received (and credited to at least one pair).
+    /// Feedback events and pieces of advice received (and credited to at least one pair).
     pub fn feedback_events(&self) -> u64 {
         self.feedback_events
     }
@@ -310,6 +310,7 @@ impl Learner {
         if credited.is_empty() {
             return Ok(report);
         }
+        self.feedback_events += 1;
         let window = FeedbackWindow {
             pairs: credited
                 .into_iter()
@@ -330,7 +331,6 @@ impl Learner {
         window: FeedbackWindow,
         mut report: UpdateReport,
     ) -> Result<UpdateReport, LearnerError> {
-        self.feedback_events += 1;
         if self.config.replay.update_on_feedback {
             report.epsilon = self.epsilon();
             let replayed = self.sample_buffer(self.config.replay.replayed_with_feedback);
@@ -427,6 +427,7 @@ impl Learner {
         if credited.is_empty() {
             return Ok(report);
         }
+        self.feedback_events += 1;
         let window = self.advice_window(advice.action, credited);
         self.learn_from(window, report)
     }

@@ -148,6 +148,17 @@ impl Participant {
     }
 }
 
+/// The step of condition `c` on screen at time `t`: the last one shown at or before it.
+fn on_screen<'s>(
+    shown: &'s BTreeMap<&str, Vec<ShownStep>>,
+    c: &Condition,
+    t: f64,
+) -> Option<&'s ShownStep> {
+    let steps = shown.get(c.id()).map_or(&[][..], Vec::as_slice);
+    let seen = steps.partition_point(|(time, _, _)| *time <= t);
+    seen.checked_sub(1).map(|i| &steps[i])
+}
+
 /// Writes the tables of every session under `data_dir` into `out` (created if needed).
 pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> {
     let logs = find_logs(data_dir)?;
@@ -415,9 +426,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     let n = counts.entry(c.id()).or_default();
                     n[0] += 1;
                     n[if *source == FeedbackSource::Key { 1 } else { 2 }] += 1;
-                    let steps = shown.get(c.id()).map_or(&[][..], Vec::as_slice);
-                    let seen = steps.partition_point(|(t, _, _)| *t <= *feedback_time);
-                    let judged = seen.checked_sub(1).map(|i| &steps[i]);
+                    let judged = on_screen(&shown, c, *feedback_time);
                     pending_feedback.push((
                         vec![
                             p.id.clone(),
@@ -450,10 +459,9 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     ..
                 } => {
                     counts.entry(c.id()).or_default()[3] += 1;
-                    let steps = shown.get(c.id()).map_or(&[][..], Vec::as_slice);
-                    let seen = steps.partition_point(|(t, _, _)| *t <= *advice_time);
                     // The oracle's verdict on the advised action in the state then on screen.
-                    let advised = seen.checked_sub(1).map(|i| (steps[i].1.clone(), *action));
+                    let advised = on_screen(&shown, c, *advice_time)
+                        .map(|(_, obs, _)| (obs.clone(), *action));
                     pending_feedback.push((
                         vec![
                             p.id.clone(),

@@ -153,8 +153,11 @@ pub struct SeedResult {
     /// The `time` credit window training used, `[min_delay, max_delay]` seconds (None:
     /// a `steps` window).
     pub credit_window: Option<[f64; 2]>,
-    /// Feedback events the learner received in training.
+    /// Feedback events the learner received in training (advice included).
     pub feedback_events: u64,
+    /// Of which spoken advice.
+    #[serde(default)]
+    pub advice_events: u64,
     /// Gradient updates in training.
     pub training_steps: u64,
     /// Seconds the training block took on the virtual clock, halts included: how long
@@ -348,6 +351,7 @@ struct SimulatedBlock<'a> {
     curve_episodes: u32,
     curve: Vec<CurvePoint>,
     trace: Vec<TraceEvent>,
+    advice_events: u64,
     on_episode: &'a mut dyn FnMut(),
 }
 
@@ -355,6 +359,7 @@ impl SimulatedBlock<'_> {
     /// Takes the loop's events: episode ends make curve points.
     fn collect(&mut self) -> Result<(), TrainingError> {
         for event in self.training.take_events() {
+            self.advice_events += u64::from(matches!(event, LoopEvent::Advice { .. }));
             if let Some(t) = TraceEvent::of(&event, &self.training) {
                 self.trace.push(t);
             }
@@ -449,6 +454,7 @@ pub fn run_seed(
         curve_episodes: config.curve_episodes,
         curve: Vec::new(),
         trace: Vec::new(),
+        advice_events: 0,
         on_episode,
     };
     let mut person = occupant(config, &oracle, run, block, seam)?;
@@ -457,6 +463,7 @@ pub fn run_seed(
         mut training,
         curve,
         trace,
+        advice_events,
         ..
     } = chair;
     let training_seconds = training.counted_seconds();
@@ -467,6 +474,7 @@ pub fn run_seed(
         fitted_delay,
         credit_window,
         feedback_events: training.learner().feedback_events(),
+        advice_events,
         training_steps: training.learner().training_steps(),
         training_seconds,
         eval,
