@@ -200,6 +200,74 @@ fn silence_and_noise_alone_give_no_feedback() {
     }
 }
 
+/// `seconds` of 16 kHz white noise at `amplitude` (a fixed xorshift sequence), or silence.
+fn synthetic_clip(seconds: f64, amplitude: f32) -> Vec<f32> {
+    let mut state: u32 = 0x9E37_79B9;
+    (0..(seconds * 16_000.0) as usize)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            amplitude * (state as f32 / u32::MAX as f32 * 2.0 - 1.0)
+        })
+        .collect()
+}
+
+fn write_wav(path: &Path, samples: &[f32]) {
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 16_000,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut writer = hound::WavWriter::create(path, spec).unwrap();
+    for &x in samples {
+        writer.write_sample((x * i16::MAX as f32) as i16).unwrap();
+    }
+    writer.finalize().unwrap();
+}
+
+/// What Whisper writes for audio with no words in it (its prompt's words for white noise,
+/// "you" or "you you ..." for silence) is dropped: `transcribe` reports no words and says
+/// which test caught it, and the pipeline a push-to-talk session hands the whole held
+/// segment to (no voice detector in front) gives no feedback.
+#[test]
+fn whisper_hallucinations_on_noise_and_silence_give_no_words() {
+    let models = models();
+    let dir = tempfile::tempdir().unwrap();
+    let clips = [
+        ("noise.wav", synthetic_clip(5.0, 0.3)),
+        ("quiet_noise.wav", synthetic_clip(8.0, 0.02)),
+        ("silence.wav", synthetic_clip(25.0, 0.0)),
+    ];
+    let mut args = vec!["transcribe".to_owned(), "--json".to_owned()];
+    for (name, samples) in &clips {
+        let path = dir.path().join(name);
+        write_wav(&path, samples);
+        args.push(path.to_str().unwrap().to_owned());
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let output = tamer_lab(&args);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let records = json_lines(&output);
+    assert_eq!(records.len(), clips.len());
+    for record in &records {
+        eprintln!("{record}");
+    }
+    for record in &records {
+        assert_eq!(record["transcript"], "", "{record}");
+    }
+    let mut pipeline = tamer_speech::SpeechPipeline::installed(
+        &models,
+        tamer_speech::TranscriberConfig::default(),
+    )
+    .unwrap();
+    for (name, samples) in &clips {
+        let heard = pipeline.feedback_for(samples, 0.0, 1.0).unwrap();
+        assert!(heard.is_none(), "{name}: {heard:?}");
+    }
+}
+
 #[test]
 fn bad_audio_files_are_named_in_the_error() {
     models();

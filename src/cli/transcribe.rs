@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::Args;
 use tamer_audio::Audio16k;
 use tamer_models::ModelsDir;
-use tamer_speech::{Transcriber, Transcript, spoken_words};
+use tamer_speech::{Transcriber, Transcript};
 
 use super::speech::WhisperArgs;
 
@@ -35,18 +35,29 @@ pub fn run(args: TranscribeArgs) -> anyhow::Result<()> {
                 continue;
             }
         };
-        let words = spoken_words(&transcript.text);
+        let words = transcript.heard_words();
+        let hallucination = transcript.hallucination();
         if args.json {
             let record = serde_json::json!({
                 "file": file,
                 "transcript": words,
                 "raw": transcript.text,
+                "hallucination": hallucination,
+                "no_speech_prob": transcript.no_speech_prob,
+                "mean_logprob": transcript.mean_logprob,
                 "duration_s": audio.duration(),
                 "transcribe_s": transcript.seconds,
                 "audio_ctx": transcript.audio_ctx,
                 "tokens": transcript.tokens,
             });
             println!("{record}");
+        } else if let Some(why) = hallucination {
+            println!(
+                "{}: (dropped: {}: {:?})",
+                file.display(),
+                why.describe(),
+                transcript.text
+            );
         } else {
             println!("{}: {words}", file.display());
         }

@@ -18,7 +18,7 @@ mod whisper_log;
 pub use error::SpeechError;
 pub use pipeline::{SpeechPipeline, SpokenFeedback};
 pub use transcriber::{
-    AudioContext, FEEDBACK_PROMPT, FULL_AUDIO_CTX, SAMPLE_RATE, Transcriber, TranscriberConfig,
-    Transcript, spoken_words,
+    AudioContext, FEEDBACK_PROMPT, FULL_AUDIO_CTX, Hallucination, SAMPLE_RATE, Transcriber,
+    TranscriberConfig, Transcript, spoken_words,
 };
 pub use whisper_log::ECHO_ENV_VAR as WHISPER_LOG_ENV_VAR;

@@ -12,7 +12,7 @@ use tamer_models::ModelsDir;
 use tamer_sentiment::SentimentScorer;
 
 use crate::SpeechError;
-use crate::transcriber::{Transcriber, TranscriberConfig, spoken_words};
+use crate::transcriber::{Transcriber, TranscriberConfig};
 
 /// One piece of spoken feedback, for the learner and the study log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,7 +77,8 @@ impl SpeechPipeline {
     }
 
     /// Turns a finished utterance into feedback; `None` when it held no words (noise, a
-    /// cough, silence that got past the detector).
+    /// cough, silence that got past the detector, or text Whisper made up for them: see
+    /// [`crate::Hallucination`]).
     pub fn feedback(
         &mut self,
         utterance: &Utterance,
@@ -95,7 +96,7 @@ impl SpeechPipeline {
         let started = Instant::now();
         let transcript = self.transcriber.transcribe(samples)?;
         let transcribed = Instant::now();
-        let words = spoken_words(&transcript.text);
+        let words = transcript.heard_words();
         if words.is_empty() || !self.scorer.has_words(&words)? {
             return Ok(None);
         }

@@ -126,6 +126,9 @@ pub struct Transcript {
     pub tokens: usize,
     /// whisper.cpp's probability that the clip holds no speech.
     pub no_speech_prob: f32,
+    /// Mean log-probability of the decoded text tokens (0 when none were decoded).
+    #[serde(default)]
+    pub mean_logprob: f32,
     /// Encoder frames run.
     pub audio_ctx: u32,
     /// Wall-clock seconds spent.
@@ -134,10 +137,130 @@ pub struct Transcript {
 
 impl Transcript {
     /// Whether the text holds words: not empty, not only a non-speech annotation such as
-    /// `[BLANK_AUDIO]`, `(wind blowing)` or `*music*` that Whisper writes for noise.
+    /// `[BLANK_AUDIO]`, `(wind blowing)` or `*music*` that Whisper writes for noise, and not
+    /// a [`Hallucination`].
     pub fn has_words(&self) -> bool {
-        !spoken_words(&self.text).is_empty()
+        !self.heard_words().is_empty()
     }
+
+    /// Why this text is not what anyone said, if it is not: see [`Hallucination`].
+    pub fn hallucination(&self) -> Option<Hallucination> {
+        let words = spoken_words(&self.text);
+        if words.is_empty() {
+            return None;
+        }
+        if self.no_speech_prob > NO_SPEECH_THRESHOLD && self.mean_logprob < LOGPROB_THRESHOLD {
+            return Some(Hallucination::NoSpeech);
+        }
+        if echoes_prompt(&words) {
+            return Some(Hallucination::PromptEcho);
+        }
+        if is_repetition_loop(&words) {
+            return Some(Hallucination::Repetition);
+        }
+        if word_list(&words)
+            .iter()
+            .all(|w| CONTENTLESS_WORDS.contains(&w.as_str()))
+        {
+            return Some(Hallucination::NoContent);
+        }
+        None
+    }
+
+    /// The words to act on: [`spoken_words`] of the text, or nothing for a hallucination.
+    pub fn heard_words(&self) -> String {
+        if self.hallucination().is_some() {
+            return String::new();
+        }
+        spoken_words(&self.text)
+    }
+}
+
+/// Text Whisper writes for audio that holds no words, dropped before scoring.
+///
+/// Whisper is a language model over audio: given silence or noise with no speech in it,
+/// it still writes likely text. The three tests are the ones OpenAI's reference decoder
+/// and whisper.cpp apply, adapted to single short utterances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Hallucination {
+    /// whisper.cpp's no-speech probability above 0.6 while the text's mean log-probability
+    /// is below -1: the model itself thought the clip silent and was unsure of the words
+    /// (OpenAI's `no_speech_threshold` and `logprob_threshold`). Tiny.en writes "you" for
+    /// silence.
+    NoSpeech,
+    /// Four or more consecutive words of [`FEEDBACK_PROMPT`]: what Whisper writes for
+    /// white noise given that prompt. No participant says "feedback to a robot".
+    PromptEcho,
+    /// Ten or more words of which one word makes up over half: the loop long silence
+    /// decodes into ("you you you ..."). A speaker's own repeats ("left, left, left")
+    /// are shorter than that.
+    Repetition,
+    /// Only words that carry no feedback and that tiny.en writes for silence and noise
+    /// ("you", "The", "uh"): no verdict, no advice, so nothing a teacher said.
+    NoContent,
+}
+
+impl Hallucination {
+    /// What the log and the `transcribe` output say.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::NoSpeech => "Whisper found no speech",
+            Self::PromptEcho => "Whisper echoed its prompt",
+            Self::Repetition => "Whisper decoded a repetition loop",
+            Self::NoContent => "only words Whisper writes for silence and noise",
+        }
+    }
+}
+
+/// [`Hallucination::NoContent`]'s words: articles, pronouns and hesitations, none of which
+/// is a verdict or advice on its own.
+const CONTENTLESS_WORDS: &[&str] = &[
+    "the", "a", "an", "and", "of", "to", "in", "on", "it", "i", "you", "so", "uh", "um", "hmm",
+    "mm", "ah", "er",
+];
+
+/// [`Hallucination::NoSpeech`]'s no-speech probability.
+const NO_SPEECH_THRESHOLD: f32 = 0.6;
+/// [`Hallucination::NoSpeech`]'s mean log-probability.
+const LOGPROB_THRESHOLD: f32 = -1.0;
+/// [`Hallucination::PromptEcho`]'s run of prompt words.
+const PROMPT_ECHO_WORDS: usize = 4;
+/// [`Hallucination::Repetition`]'s least number of words.
+const REPETITION_MIN_WORDS: usize = 10;
+
+/// Lower-case words without punctuation.
+fn word_list(text: &str) -> Vec<String> {
+    text.split_whitespace()
+        .map(|w| {
+            w.chars()
+                .filter(|c| c.is_alphanumeric() || *c == '\'')
+                .flat_map(char::to_lowercase)
+                .collect::<String>()
+        })
+        .filter(|w| !w.is_empty())
+        .collect()
+}
+
+/// Whether `words` hold [`PROMPT_ECHO_WORDS`] consecutive words of the prompt.
+fn echoes_prompt(words: &str) -> bool {
+    let prompt = word_list(FEEDBACK_PROMPT);
+    let said = word_list(words);
+    said.windows(PROMPT_ECHO_WORDS)
+        .any(|run| prompt.windows(PROMPT_ECHO_WORDS).any(|p| p == run))
+}
+
+/// Whether `words` are a [`Hallucination::Repetition`].
+fn is_repetition_loop(words: &str) -> bool {
+    let said = word_list(words);
+    if said.len() < REPETITION_MIN_WORDS {
+        return false;
+    }
+    let mut counts: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+    for word in &said {
+        *counts.entry(word).or_default() += 1;
+    }
+    counts.values().any(|&n| 2 * n > said.len())
 }
 
 /// The text with Whisper's non-speech annotations (`[..]`, `(..)`, `*..*`) removed and
@@ -342,7 +465,7 @@ impl Transcriber {
         whisper_log::clear();
         let outcome = self.state.full(params, audio);
         let elapsed_s = started.elapsed().as_secs_f64();
-        let (text, tokens, no_speech_prob) = self.collect();
+        let (text, tokens, no_speech_prob, mean_logprob) = self.collect();
         let runaway = |tokens, partial| SpeechError::Runaway {
             seconds,
             tokens,
@@ -365,33 +488,89 @@ impl Transcriber {
             text,
             tokens,
             no_speech_prob,
+            mean_logprob,
             audio_ctx,
             seconds: elapsed_s,
         })
     }
 
-    /// The decoded text, its number of text tokens and the no-speech probability.
-    fn collect(&self) -> (String, usize, f32) {
+    /// The decoded text, its number of text tokens, the no-speech probability and the text
+    /// tokens' mean log-probability.
+    fn collect(&self) -> (String, usize, f32, f32) {
         let mut text = String::new();
         let mut tokens = 0;
+        let mut logprob_sum = 0.0_f32;
         let mut no_speech: f32 = 0.0;
         for segment in self.state.as_iter() {
             if let Ok(piece) = segment.to_str_lossy() {
                 text.push_str(&piece);
             }
             no_speech = no_speech.max(segment.no_speech_probability());
-            tokens += (0..segment.n_tokens())
+            for token in (0..segment.n_tokens())
                 .filter_map(|i| segment.get_token(i))
                 .filter(|token| token.token_id() < self.eot)
-                .count();
+            {
+                tokens += 1;
+                logprob_sum += token.token_data().plog;
+            }
         }
-        (text.trim().to_string(), tokens, no_speech)
+        let mean_logprob = if tokens == 0 {
+            0.0
+        } else {
+            logprob_sum / tokens as f32
+        };
+        (text.trim().to_string(), tokens, no_speech, mean_logprob)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn transcript(text: &str, no_speech_prob: f32, mean_logprob: f32) -> Transcript {
+        Transcript {
+            text: text.into(),
+            tokens: 1,
+            no_speech_prob,
+            mean_logprob,
+            audio_ctx: 512,
+            seconds: 0.1,
+        }
+    }
+
+    #[test]
+    fn hallucinations_are_dropped_and_speech_is_kept() {
+        let echo = transcript("Spoken feedback to a robot.", 0.1, -0.3);
+        assert_eq!(echo.hallucination(), Some(Hallucination::PromptEcho));
+        assert_eq!(echo.heard_words(), "");
+        let loop_text = ["you"; 12].join(" ");
+        assert_eq!(
+            transcript(&loop_text, 0.1, -0.3).hallucination(),
+            Some(Hallucination::Repetition)
+        );
+        assert_eq!(
+            transcript("Okay.", 0.8, -1.4).hallucination(),
+            Some(Hallucination::NoSpeech)
+        );
+        for filler in ["you", "The", "Uh, you."] {
+            assert_eq!(
+                transcript(filler, 0.0, -0.2).hallucination(),
+                Some(Hallucination::NoContent),
+                "{filler}"
+            );
+        }
+        // Each test alone is not enough: a confident decode of a clip whisper.cpp thought
+        // silent, a speaker's own repeats, a prompt word or three.
+        for kept in [
+            transcript("Good job.", 0.8, -0.4),
+            transcript("Left, left, left, left, left.", 0.1, -0.3),
+            transcript("Good robot, the robot is learning.", 0.1, -0.3),
+            transcript("No, you went the wrong way.", 0.1, -0.3),
+        ] {
+            assert_eq!(kept.hallucination(), None, "{}", kept.text);
+            assert_eq!(kept.heard_words(), spoken_words(&kept.text));
+        }
+    }
 
     #[test]
     fn fixed_context_covers_the_clip_or_falls_back_to_full() {
