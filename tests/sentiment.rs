@@ -255,3 +255,17 @@ fn score_with_an_environment_says_which_action_a_text_advises_and_scores_only_ve
     assert!(lines[2]["score"].as_f64().unwrap() > 0.0, "{}", lines[2]);
     assert!(lines[3]["score"].is_null(), "{}", lines[3]);
 }
+
+#[test]
+fn a_text_in_another_language_is_scored_with_a_warning_that_names_it() {
+    installed_models();
+    let lines = score_json(&[], &["schlecht, falsch", "good job"]);
+    let warning = lines[0]["warning"].as_str().unwrap_or_default();
+    assert!(
+        warning.contains("German") && warning.contains("English"),
+        "{}",
+        lines[0]
+    );
+    assert!(lines[0]["score"].is_f64(), "{}", lines[0]);
+    assert!(lines[1].get("warning").is_none(), "{}", lines[1]);
+}

@@ -17,8 +17,9 @@ pub struct Args {
     #[arg(required = true, value_name = "TEXT")]
     texts: Vec<String>,
     /// Print one JSON object per line, `{"text": ..., "score": ...}` (`score` null, with a
-    /// `reason`, for a text without a word the model knows), and with `--env` an `advice`
-    /// field: the advised action's name, or null.
+    /// `reason`, for a text without a word the model knows; a `warning` for one that does
+    /// not read as English), and with `--env` an `advice` field: the advised action's
+    /// name, or null.
     #[arg(long)]
     json: bool,
     /// Also read each text for advice to this environment's actions (`mountain-car`,
@@ -83,12 +84,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             continue;
         }
         let score = scorer.score(text)?;
+        let warning = tamer_sentiment::language::other_language(text).map(|language| {
+            format!(
+                "this reads as {language}: the sentiment model reads English, so the score \
+                 is likely meaningless"
+            )
+        });
         if args.json {
             let mut line = serde_json::json!({ "text": text, "score": score });
             if let Some(null) = &no_advice {
                 line["advice"] = null.clone();
             }
+            if let Some(warning) = warning {
+                line["warning"] = warning.into();
+            }
             println!("{line}");
+        } else if let Some(warning) = warning {
+            println!("{score:+.3}  {text}  (warning: {warning})");
         } else {
             println!("{score:+.3}  {text}");
         }

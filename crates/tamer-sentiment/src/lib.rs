@@ -15,6 +15,7 @@ pub mod data;
 pub mod encoder;
 mod error;
 pub mod head;
+pub mod language;
 pub mod metrics;
 pub mod ridge;
 mod scorer;
