@@ -43,9 +43,11 @@
 //! by the sentiment model (`"scorer": "model"`) or the bank's own rating (`"bank"`) and
 //! reported on the detector's timing plus `scoring_seconds`.
 //!
-//! Loading refuses what would fail or hang later: a `pause` with no later `resume`, `skip`
-//! or `abort` in its block, answers for a form or condition the protocol does not have,
-//! and (unless consent is declined) a form's answers missing or out of its scale.
+//! Loading refuses what would fail, hang or silently never happen later: a `pause` with no
+//! later `resume`, `skip` or `abort` in its block, a block's events out of time order, an
+//! event at or past `repeat_every` or past the end of a block that `training.minutes`
+//! bounds, answers for a form or condition the protocol does not have, and (unless consent
+//! is declined) a form's answers missing or out of its scale.
 
 use crate::StudyError;
 use crate::clock::{Clock, VirtualClock};
@@ -405,10 +407,42 @@ impl Script {
             {
                 return Err(invalid(format!("{at}.repeat_every"), "seconds > 0".into()));
             }
+            let ends_at = block_end_seconds(protocol, name, block);
+            let mut previous = 0.0;
             for (i, e) in block.events.iter().enumerate() {
                 let at = format!("{at}.events[{i}]");
                 if !(e.at.is_finite() && e.at >= 0.0) {
                     return Err(invalid(format!("{at}.at"), "seconds >= 0".into()));
+                }
+                if e.at < previous {
+                    return Err(invalid(
+                        format!("{at}.at"),
+                        format!(
+                            "events in time order: {} s comes after an event at {previous} s",
+                            e.at
+                        ),
+                    ));
+                }
+                previous = e.at;
+                if let Some(period) = block.repeat_every
+                    && e.at >= period
+                {
+                    return Err(invalid(
+                        format!("{at}.at"),
+                        format!("a time before repeat_every ({period} s), or it never happens"),
+                    ));
+                }
+                if let Some(end) = ends_at
+                    && e.at >= end
+                {
+                    return Err(invalid(
+                        format!("{at}.at"),
+                        format!(
+                            "a time before the block ends: its training lasts {end} s \
+                             (training.minutes of {}), so the event never happens",
+                            protocol.source.display()
+                        ),
+                    ));
                 }
                 let given = [e.key.is_some(), e.wav.is_some(), e.experimenter.is_some()];
                 if given.iter().filter(|&&g| g).count() != 1 {
@@ -610,6 +644,20 @@ impl Script {
             }
         }
     }
+}
+
+/// The seconds after which a block's training has surely ended, for the events that come
+/// too late: a condition's `training.minutes`, in a block without experimenter pauses (a
+/// pause stops the training clock but not the script's). None where only episodes bound it.
+fn block_end_seconds(protocol: &crate::Protocol, name: &str, block: &BlockScript) -> Option<f64> {
+    let paused = block
+        .events
+        .iter()
+        .any(|e| e.experimenter == Some(ExperimenterName::Pause));
+    if name == "practice" || paused {
+        return None;
+    }
+    protocol.training.minutes.map(|m| m * 60.0)
 }
 
 /// The index of a `pause` event that no later `resume`, `skip` or `abort` of the block

@@ -89,8 +89,12 @@ fn a_pause_that_is_never_resumed_is_refused_at_load() {
             && err.contains("later `resume`"),
         "{err}"
     );
-    // File order does not matter, time does.
-    check(block(serde_json::json!([resume(12.0), pause(9.0)]), None)).unwrap();
+    // Events come in time order; one written out of order is refused, not reordered.
+    let err = message(block(serde_json::json!([resume(12.0), pause(9.0)]), None));
+    assert!(
+        err.contains("blocks.nlp.events[1].at") && err.contains("time order"),
+        "{err}"
+    );
     // Repeating brings the resume round again.
     check(block(
         serde_json::json!([resume(1.0), pause(9.0)]),
@@ -161,4 +165,34 @@ fn answers_are_checked_against_the_forms_at_load() {
     assert!(err.contains("field `answers_after.nlp.nars`"), "{err}");
     // Declining consent reaches no form.
     check(serde_json::json!({"consent": false})).unwrap();
+}
+
+#[test]
+fn events_that_could_never_happen_are_refused_at_load() {
+    let key = |at: f64| serde_json::json!({"at": at, "key": "ArrowUp"});
+    // Past the period that replays them.
+    let err = message(shipped_with(serde_json::json!({
+        "nlp": {"events": [key(1.0), key(13.0)], "repeat_every": 12.0}
+    })));
+    assert!(
+        err.contains("blocks.nlp.events[1].at") && err.contains("repeat_every"),
+        "{err}"
+    );
+    // Past the end of a block bounded by minutes (the shipped protocol's budget, here 90 s).
+    let protocol = Protocol::load(protocols_dir().join("demo.json")).unwrap();
+    let minutes = protocol.training.minutes.unwrap();
+    let source = protocols_dir().join("scripts/test.json");
+    let script = |at: f64| {
+        let text =
+            std::fs::read_to_string(protocols_dir().join("scripts/demo_headless.json")).unwrap();
+        let mut script: serde_json::Value = serde_json::from_str(&text).unwrap();
+        script["blocks"] = serde_json::json!({"deep-tamer": {"events": [key(at)]}});
+        Script::from_json(&script.to_string(), &source, &protocol)
+    };
+    let err = script(minutes * 60.0 + 1.0).unwrap_err().to_string();
+    assert!(
+        err.contains("blocks.deep-tamer.events[0].at") && err.contains("never happens"),
+        "{err}"
+    );
+    script(minutes * 60.0 - 1.0).unwrap();
 }
