@@ -15,7 +15,7 @@ fn shipped(name: &str) -> Protocol {
 fn every_shipped_protocol_loads() {
     let all = load_protocol_dir(protocols_dir()).unwrap();
     let ids: Vec<&str> = all.iter().map(|p| p.id.as_str()).collect();
-    assert_eq!(ids, ["demo", "mountain-car", "reach"]);
+    assert_eq!(ids, ["advice-demo", "demo", "mountain-car", "reach"]);
     for p in &all {
         for id in p
             .questionnaires
@@ -37,7 +37,7 @@ fn tuned_protocols_follow_section_iv_with_the_tuned_learners() {
         let p = shipped(file);
         assert_eq!(p.domain.kind().id(), env);
         let conditions: Vec<Condition> = p.conditions.iter().map(|c| c.condition).collect();
-        assert_eq!(conditions, Condition::ALL);
+        assert_eq!(conditions, Condition::PAPER);
         assert_eq!(p.practice.iterations, 10);
         assert_eq!(p.evaluation.runs, 20);
         assert_eq!(
@@ -72,8 +72,8 @@ fn paper_protocols_are_the_paper_as_written_and_cite_every_setting() {
     for p in &all {
         assert_eq!(p.learner_presets, LearnerPresets::Paper);
         let conditions: Vec<Condition> = p.conditions.iter().map(|c| c.condition).collect();
-        assert_eq!(conditions, Condition::ALL);
-        for condition in Condition::ALL {
+        assert_eq!(conditions, Condition::PAPER);
+        for condition in Condition::PAPER {
             let learner = p.learner_for(condition);
             assert_eq!(learner, condition.paper_learner(), "{}: {condition}", p.id);
             assert_eq!(learner.credit.steps, 10);
@@ -200,7 +200,7 @@ fn seeded_random_orders_are_reproducible_and_vary() {
     for row in a.plan(12) {
         let mut sorted = row.order.clone();
         sorted.sort_by_key(|c| c.id());
-        let mut all = Condition::ALL.to_vec();
+        let mut all = Condition::PAPER.to_vec();
         all.sort_by_key(|c| c.id());
         assert_eq!(sorted, all, "{} is a permutation", row.participant);
     }
