@@ -129,6 +129,7 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
         protocol: Some(protocol),
         data_dir,
         models: ModelsDir::resolve(args.models_dir),
+        build: super::build(),
         test_recording: args.test_recording.is_file().then_some(args.test_recording),
         microphone: !args.no_microphone && args.bench_frames.is_none(),
         speech: !args.no_speech && args.bench_frames.is_none(),

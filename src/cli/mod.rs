@@ -93,3 +93,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Study(command) => study::run(command),
     }
 }
+
+/// This binary's version and the commit it was built from, for the session logs.
+pub fn build() -> tamer_study::Build {
+    let commit = env!("TAMER_LAB_GIT_COMMIT");
+    tamer_study::Build {
+        version: env!("CARGO_PKG_VERSION").to_owned(),
+        git_commit: (!commit.is_empty()).then(|| commit.to_owned()),
+    }
+}

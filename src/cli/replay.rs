@@ -49,6 +49,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         protocol: None,
         data_dir: PathBuf::from("."),
         models: ModelsDir::resolve(None),
+        build: super::build(),
         test_recording: None,
         microphone: false,
         speech: false,

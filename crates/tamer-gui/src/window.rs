@@ -21,7 +21,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tamer_models::ModelsDir;
 use tamer_speech::TranscriberConfig;
-use tamer_study::SystemClock;
+use tamer_study::{Build, SystemClock};
 use winit::application::ApplicationHandler;
 use winit::event::{StartCause, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
@@ -49,6 +49,8 @@ pub struct WindowOptions {
     pub data_dir: PathBuf,
     /// The models folder.
     pub models: ModelsDir,
+    /// The program, for the provenance each session log records.
+    pub build: Build,
     /// A WAV clip for the device check's "play test recording" button.
     pub test_recording: Option<PathBuf>,
     /// Open the microphone.
@@ -353,6 +355,7 @@ impl Runner {
         let worker = Worker::spawn(WorkerConfig {
             clock,
             models: o.models.clone(),
+            build: o.build.clone(),
             microphone: o.microphone,
             speech: o.speech,
             transcriber,

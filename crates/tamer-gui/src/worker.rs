@@ -22,8 +22,8 @@ use tamer_learner::Condition;
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, SpokenFeedback, TranscriberConfig};
 use tamer_study::{
-    Clock, Event, Input, MicrophoneMode, Protocol, Record, Session, UtteranceEvent, VirtualClock,
-    read_log, step, utterance_event,
+    AudioSource, Build, Clock, Event, Input, MicrophoneMode, Protocol, Provenance, Record, Session,
+    UtteranceEvent, VirtualClock, read_log, step, utterance_event,
 };
 
 /// The session clock, shared by the worker, the microphone and (in tests) the test itself.
@@ -58,6 +58,8 @@ pub struct WorkerConfig {
     pub clock: SharedClock,
     /// Where the speech models are.
     pub models: ModelsDir,
+    /// The program, for the provenance each session log records.
+    pub build: Build,
     /// Open the default microphone (off in headless tests: there is no sound card).
     pub microphone: bool,
     /// Load the speech pipeline (Whisper and the sentiment model) on the speech thread.
@@ -523,16 +525,33 @@ impl State {
             log_path: session.log_path().to_owned(),
         };
         let clock = self.config.clock.clone();
+        let audio = self.mic.as_ref().map(|mic| AudioSource {
+            device: mic.device_name().to_owned(),
+            sample_rate: mic.device_sample_rate(),
+        });
+        let provenance = Provenance::collect(
+            self.config.build.clone(),
+            &protocol,
+            Some(&self.config.models),
+            audio,
+        );
         let result = if request.resume {
-            Session::resume(
+            Session::resume_recorded(
                 protocol,
                 &request.data_dir,
                 &request.participant,
                 &*clock,
                 false,
+                provenance,
             )
         } else {
-            Session::start(protocol, &request.data_dir, &request.participant, &*clock)
+            Session::start_recorded(
+                protocol,
+                &request.data_dir,
+                &request.participant,
+                &*clock,
+                provenance,
+            )
         };
         match result {
             Ok(session) => {

@@ -6,7 +6,7 @@
 //! | file | one row per | columns |
 //! |---|---|---|
 //! | `participants.csv` | participant | participant, protocol, domain, number, order, then each score and category of the forms filled in outside a condition (demographics, NARS with `nars_total` = S1 + S2 + S3, Mini-IPIP, teaching experience; an ordered choice such as education gives its rank under its name and the choice under `<name>_label`) |
-//! | `sessions.csv` | session log | participant, protocol, protocol_file, protocol_sha256 (of the text the session last ran on; empty in older logs), domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes, reaction_delay (seconds, fitted in practice; empty when not measured) |
+//! | `sessions.csv` | session log | participant, protocol, protocol_file, protocol_sha256 (of the text the session last ran on; empty in older logs), domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes, reaction_delay (seconds, fitted in practice; empty when not measured), started_at (ISO 8601, UTC), tamer_lab_version, git_commit, models (`file=sha256;...`), audio_device, audio_sample_rate (Hz): the build, models and audio input the session last ran with ([`crate::Provenance`]; empty in older logs) |
 //! | `conditions.csv` | participant x condition trained | participant, domain, condition, condition_position (1-based), episodes, training_seconds, end_reason, feedback_events, key_feedback, speech_feedback, agent_score |
 //! | `episodes.csv` | training episode | participant, domain, condition, condition_position, episode, episode_return, steps, training_seconds |
 //! | `evaluations.csv` | greedy evaluation run | participant, domain, condition, condition_position, run, episode_return |
@@ -23,6 +23,7 @@
 //! out ([`crate::superseded`]); the log keeps them. Empty cells are missing values.
 
 use crate::StudyError;
+use crate::provenance::Provenance;
 use crate::record::{Event, FeedbackSource, LOG_FILE, read_log};
 use crate::session::superseded;
 use std::collections::BTreeMap;
@@ -181,6 +182,12 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             "started_unix",
             "torn_bytes",
             "reaction_delay",
+            "started_at",
+            "tamer_lab_version",
+            "git_commit",
+            "models",
+            "audio_device",
+            "audio_sample_rate",
         ],
     );
     let mut conditions = Table::new(
@@ -283,6 +290,9 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         let mut file = String::new();
         let mut sha = String::new();
         let mut reaction_delay = None;
+        // What the session was started with, and last ran with (a resume records its own).
+        let mut started_at = String::new();
+        let mut ran_with: Option<&Provenance> = None;
         // Per condition: the steps shown (time, observation, action), for the oracle.
         let mut shown: BTreeMap<&str, Vec<ShownStep>> = BTreeMap::new();
         let mut counts: BTreeMap<&str, [u32; 4]> = BTreeMap::new();
@@ -301,8 +311,13 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     order,
                     protocol_file,
                     protocol_sha256,
+                    provenance,
                     ..
                 } => {
+                    if let Some(first) = provenance {
+                        started_at.clone_from(&first.started_at);
+                        ran_with = Some(first);
+                    }
                     (p.id, p.protocol, p.domain) =
                         (participant.clone(), protocol.clone(), domain.clone());
                     (p.number, p.order) = (*number, order.clone());
@@ -311,7 +326,10 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     sha = protocol_sha256.clone().unwrap_or_default();
                 }
                 Event::ProtocolChangeAccepted { now, .. } => sha = now.clone(),
-                Event::SessionResumed { .. } => resumes += 1,
+                Event::SessionResumed { provenance, .. } => {
+                    resumes += 1;
+                    ran_with = provenance.as_deref().or(ran_with);
+                }
                 Event::ReactionDelayFitted { delay, .. } => reaction_delay = *delay,
                 Event::SessionFinished => status = "finished",
                 Event::SessionAborted => status = "aborted",
@@ -534,6 +552,22 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             num(started),
             contents.torn_tail.as_ref().map_or(0, Vec::len).to_string(),
             opt(reaction_delay),
+            started_at,
+            ran_with
+                .map(|r| r.build.version.clone())
+                .unwrap_or_default(),
+            ran_with
+                .and_then(|r| r.build.git_commit.clone())
+                .unwrap_or_default(),
+            ran_with.map(Provenance::models_cell).unwrap_or_default(),
+            ran_with
+                .and_then(|r| r.audio.as_ref())
+                .map(|a| a.device.clone())
+                .unwrap_or_default(),
+            ran_with
+                .and_then(|r| r.audio.as_ref())
+                .map(|a| a.sample_rate.to_string())
+                .unwrap_or_default(),
         ]);
         for c in p.order.clone() {
             let Some((n, seconds, reason)) = ended.get(c.id()) else {
@@ -687,6 +721,7 @@ mod tests {
                 order: vec![Condition::Nlp],
                 protocol_sha256: None,
                 protocol_text: None,
+                provenance: None,
             };
             log.append(0.0, started).unwrap();
             log.append(1.0, Event::ConsentDeclined).unwrap();

@@ -53,6 +53,7 @@ pub mod headless;
 pub mod order;
 pub mod pilot;
 pub mod protocol;
+pub mod provenance;
 pub mod record;
 pub mod recorded;
 pub mod session;
@@ -79,6 +80,7 @@ pub use protocol::{
     ConditionSpec, Domain, Evaluation, MicrophoneMode, Pauses, Practice, PracticeUnit, Protocol,
     QuestionnaireSchedule, Texts, TrainingBudget, load_protocol_dir,
 };
+pub use provenance::{AudioSource, Build, Provenance};
 pub use record::{
     Durability, Event, FeedbackSource, LogContents, Record, SessionLog, log_path, read_log,
 };

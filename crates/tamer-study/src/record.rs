@@ -13,6 +13,7 @@
 //! interleaving its events with the first one's.
 
 use crate::StudyError;
+use crate::provenance::Provenance;
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -63,6 +64,9 @@ pub enum Event {
         /// The protocol file's whole text, as it ran.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         protocol_text: Option<String>,
+        /// The build, learners, models and audio input it ran with (absent in older logs).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        provenance: Option<Box<Provenance>>,
     },
     /// The experimenter resumed the session on a protocol whose text differs from the one
     /// it started on (`study resume --accept-protocol-change`); what follows runs on the
@@ -81,6 +85,9 @@ pub enum Event {
         stage: usize,
         /// Bytes of a torn last line moved aside, if there was one.
         torn_bytes: Option<usize>,
+        /// What it continues with (absent in older logs).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        provenance: Option<Box<Provenance>>,
     },
     /// A stage began (its index in the session's stage list and what it is).
     StageStarted {

@@ -12,6 +12,7 @@
 
 use crate::clock::Clock;
 use crate::protocol::{PracticeUnit, Protocol};
+use crate::provenance::{Build, Provenance};
 use crate::record::{Durability, Event, FeedbackSource, Record, SessionLog, log_path};
 use crate::{StudyError, participant_number};
 use std::collections::BTreeMap;
@@ -383,6 +384,19 @@ impl Session {
         participant: &str,
         clock: &dyn Clock,
     ) -> Result<Self, StudyError> {
+        let provenance = Provenance::collect(Build::library(), &protocol, None, None);
+        Self::start_recorded(protocol, data_dir, participant, clock, provenance)
+    }
+
+    /// [`Session::start`], recording `provenance` (the build, the models and the audio
+    /// input, which only the program running the session knows) in its first event.
+    pub fn start_recorded(
+        protocol: Protocol,
+        data_dir: &Path,
+        participant: &str,
+        clock: &dyn Clock,
+        provenance: Provenance,
+    ) -> Result<Self, StudyError> {
         let number = participant_number(participant)?;
         crate::record::refuse_shared_number(data_dir, &protocol.id, participant, number)?;
         let order = protocol.order_for(number);
@@ -404,6 +418,7 @@ impl Session {
                 order: session.order.clone(),
                 protocol_sha256: Some(session.protocol.sha256()),
                 protocol_text: Some(session.protocol.text.clone()),
+                provenance: Some(Box::new(provenance)),
             },
         )?;
         session.enter(0, clock.now())?;
@@ -425,6 +440,26 @@ impl Session {
         participant: &str,
         clock: &dyn Clock,
         accept_protocol_change: bool,
+    ) -> Result<Self, StudyError> {
+        let provenance = Provenance::collect(Build::library(), &protocol, None, None);
+        Self::resume_recorded(
+            protocol,
+            data_dir,
+            participant,
+            clock,
+            accept_protocol_change,
+            provenance,
+        )
+    }
+
+    /// [`Session::resume`], recording `provenance` in [`Event::SessionResumed`].
+    pub fn resume_recorded(
+        protocol: Protocol,
+        data_dir: &Path,
+        participant: &str,
+        clock: &dyn Clock,
+        accept_protocol_change: bool,
+        provenance: Provenance,
     ) -> Result<Self, StudyError> {
         let path = log_path(data_dir, &protocol.id, participant);
         let (log, records, torn_bytes) = SessionLog::resume(&path)?;
@@ -522,6 +557,7 @@ impl Session {
             Event::SessionResumed {
                 stage: next,
                 torn_bytes,
+                provenance: Some(Box::new(provenance)),
             },
         )?;
         session.reaction_delay = records

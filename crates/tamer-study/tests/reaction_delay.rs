@@ -53,8 +53,9 @@ fn run(person: &str) -> (Option<f64>, Vec<usize>, Vec<usize>) {
     tamer_study::export::export(dir.path(), &out).unwrap();
     let sessions = std::fs::read_to_string(out.join("sessions.csv")).unwrap();
     let (header, row) = sessions.split_once('\n').unwrap();
-    assert!(header.ends_with(",reaction_delay"), "{header}");
-    let exported = row.trim_end().rsplit(',').next().unwrap().to_owned();
+    let column = header.split(',').position(|h| h == "reaction_delay");
+    let column = column.unwrap_or_else(|| panic!("no reaction_delay in {header}"));
+    let exported = row.trim_end().split(',').nth(column).unwrap().to_owned();
     let mut delay = None;
     let (mut practice, mut condition) = (Vec::new(), Vec::new());
     for r in records {

@@ -25,6 +25,7 @@ pub fn harness(
     let worker = Worker::spawn(WorkerConfig {
         clock: clock.clone(),
         models: ModelsDir::resolve(None),
+        build: tamer_study::Build::library(),
         microphone: false,
         speech,
         transcriber: TranscriberConfig::default(),
