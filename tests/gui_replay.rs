@@ -63,7 +63,7 @@ fn recorded_session(dir: &Path) -> PathBuf {
         .arg(&protocol)
         .arg("--script")
         .arg(&script)
-        .arg("--data")
+        .arg("--data-dir")
         .arg(&data)
         .output()
         .unwrap();

@@ -169,3 +169,29 @@ fn a_script_without_answers_is_refused_at_load_and_a_cut_off_log_resumes() {
     assert_eq!(events(&lines, "questionnaire").len(), 4);
     assert_eq!(lines.last().unwrap()["event"], "session_finished");
 }
+
+#[test]
+fn an_aborted_session_exits_non_zero_and_keeps_its_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let protocol = short_protocol(dir.path(), 50, serde_json::json!({"episodes": 2}), 1, &[]);
+    let protocol = protocol.to_str().unwrap();
+    let data = dir.path().join("data");
+    let data = data.to_str().unwrap();
+    let script = write(
+        dir.path(),
+        "aborts.json",
+        &serde_json::json!({
+            "answers": {"sus": sus(3)},
+            "blocks": {"default": {"events": [{"at": 1.0, "experimenter": "abort"}]}}
+        }),
+    );
+    let err = fails(&headless_args("run", protocol, data, &script, "P01"));
+    let log = Path::new(data).join("short/P01/session.jsonl");
+    assert!(
+        err.contains("aborted") && err.contains(log.to_str().unwrap()),
+        "{err}"
+    );
+    let lines = log_lines(&log);
+    assert_eq!(lines.last().unwrap()["event"], "session_aborted");
+    assert_eq!(events(&lines, "session_finished").len(), 0);
+}

@@ -85,4 +85,30 @@ fn the_analysis_reads_the_export_of_headless_sessions() {
         "{text:.400}"
     );
     assert!(report.join("report.md").is_file());
+    // Straight from the session logs, with the flag `study run` wrote them under: the same
+    // report, and the export it made beside it.
+    let direct = dir.path().join("direct");
+    tamer_lab_ok(&[
+        "analyze",
+        "--data-dir",
+        data.to_str().unwrap(),
+        "--out",
+        direct.to_str().unwrap(),
+        "--covariates",
+        "nars_total,age",
+    ]);
+    assert_eq!(
+        std::fs::read_to_string(direct.join("export/outcomes.csv")).unwrap(),
+        outcomes
+    );
+    // The same report but for the folder it names.
+    assert_eq!(
+        std::fs::read_to_string(direct.join("report.md"))
+            .unwrap()
+            .replace(
+                direct.join("export").to_str().unwrap(),
+                export.to_str().unwrap()
+            ),
+        std::fs::read_to_string(report.join("report.md")).unwrap()
+    );
 }

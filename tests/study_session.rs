@@ -56,6 +56,38 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
         events(&log, "session_started")[0]["order"],
         serde_json::json!(P03_ORDER)
     );
+    // Provenance: this build, the learner of each condition, the installed models' hashes
+    // as the manifest has them, and the script's recordings as the audio input.
+    let provenance = &events(&log, "session_started")[0]["provenance"];
+    assert_eq!(
+        provenance["build"]["version"],
+        env!("CARGO_PKG_VERSION"),
+        "{provenance}"
+    );
+    if std::path::Path::new(ROOT).join(".git").exists() {
+        let commit = provenance["build"]["git_commit"].as_str().unwrap();
+        assert!(
+            commit.len() == 40 && commit.chars().all(|c| c.is_ascii_hexdigit()),
+            "{commit}"
+        );
+    }
+    let learners: Vec<&String> = provenance["learner"].as_object().unwrap().keys().collect();
+    let mut planned = P03_ORDER.to_vec();
+    planned.sort_unstable();
+    assert_eq!(learners, planned);
+    let manifest =
+        tamer_models::manifest::Manifest::read(&tamer_models::ModelsDir::resolve(None)).unwrap();
+    let recorded = provenance["models"].as_object().unwrap();
+    assert_eq!(recorded.len(), manifest.files.len());
+    for (file, entry) in &manifest.files {
+        assert_eq!(recorded[file], entry.sha256.as_str(), "{file}");
+    }
+    assert_eq!(provenance["audio"]["sample_rate"], 16_000);
+    let started_at = provenance["started_at"].as_str().unwrap();
+    assert!(
+        started_at.len() == 24 && started_at.ends_with('Z') && &started_at[10..11] == "T",
+        "{started_at}"
+    );
     let trained: Vec<&str> = events(&log, "stage_started")
         .iter()
         .filter_map(|r| r["name"].as_str().unwrap().strip_prefix("training "))
@@ -255,6 +287,15 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
     .map(|r| r.map(str::to_owned).to_vec())
     .collect();
     assert_eq!(rows, want);
+    // sessions.csv carries the provenance the log recorded.
+    let mut sessions = csv::Reader::from_path(export.join("sessions.csv")).unwrap();
+    let header = sessions.headers().unwrap().clone();
+    let row = sessions.records().next().unwrap().unwrap();
+    let cell = |name: &str| row[header.iter().position(|h| h == name).unwrap()].to_owned();
+    assert_eq!(cell("tamer_lab_version"), env!("CARGO_PKG_VERSION"));
+    assert_eq!(cell("started_at"), started_at);
+    assert_eq!(cell("audio_sample_rate"), "16000");
+    assert_eq!(cell("models").split(';').count(), manifest.files.len());
     let mut fb = csv::Reader::from_path(export.join("feedback.csv")).unwrap();
     let header = fb.headers().unwrap().clone();
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();

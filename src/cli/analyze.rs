@@ -12,16 +12,25 @@ use tamer_analysis::{
 /// Arguments of `tamer-lab analyze`.
 #[derive(Debug, Args)]
 #[command(
-    after_help = "Study report:  tamer-lab analyze DATA_DIR --out REPORT_DIR\n\
+    after_help = "Study report:  tamer-lab analyze --data-dir DATA_DIR --out REPORT_DIR\n\
+                  From an export: tamer-lab analyze EXPORT_DIR --out REPORT_DIR\n\
                   Any CSV:       tamer-lab analyze --csv FILE --response COL --fixed condition,age \
                   --random participant [--reference LEVEL] [--json]"
 )]
 pub struct AnalyzeArgs {
     /// A study export (outcomes.csv, feedback.csv) to write the full report for.
-    #[arg(required_unless_present = "csv", conflicts_with = "csv")]
+    #[arg(
+        value_name = "EXPORT_DIR",
+        required_unless_present_any = ["csv", "data_dir"],
+        conflicts_with_all = ["csv", "data_dir"]
+    )]
+    export_dir: Option<PathBuf>,
+    /// The session logs themselves (the --data-dir of `study run`): exported into
+    /// <out>/export first, then reported on.
+    #[arg(long, value_name = "DIR", conflicts_with = "csv")]
     data_dir: Option<PathBuf>,
     /// Where the report (report.md, report.html, report.json, figures) goes.
-    #[arg(long, requires = "data_dir")]
+    #[arg(long)]
     out: Option<PathBuf>,
     /// Covariates beside condition in the study report (comma separated; "" for none).
     /// Default: the paper's (nars_total, age, race, gender, education) that the export
@@ -98,9 +107,17 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<()> {
     if let Some(csv) = &args.csv {
         return fit_csv(csv, &args, method);
     }
-    let data_dir = args.data_dir.clone().context("DATA_DIR is required")?;
     let Some(out) = args.out.clone() else {
-        bail!("--out REPORT_DIR is required with DATA_DIR (where the report is written)");
+        bail!("--out REPORT_DIR is required for the study report (where it is written)");
+    };
+    let export_dir = match (&args.export_dir, &args.data_dir) {
+        (Some(export), _) => export.clone(),
+        (None, Some(data)) => {
+            let export = out.join("export");
+            super::study::export_logs(data, &export)?;
+            export
+        }
+        (None, None) => bail!("give EXPORT_DIR, --data-dir DIR or --csv FILE"),
     };
     let reference = match args.reference.as_deref().map(|r| r.split_once('=')) {
         Some(Some(("condition", level))) => Some(level.to_owned()),
@@ -122,8 +139,8 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<()> {
         method,
         domains: args.domain,
     };
-    let report = write_report(&data_dir, &out, &options)
-        .with_context(|| format!("analysing the study export in {}", data_dir.display()))?;
+    let report = write_report(&export_dir, &out, &options)
+        .with_context(|| format!("analysing the study export in {}", export_dir.display()))?;
     if !report.covariates_left_out.is_empty() {
         println!(
             "covariates: {} (left out, no values in the export: {})",

@@ -11,7 +11,7 @@ use tamer_speech::{SpeechPipeline, TranscriberConfig};
 use tamer_study::headless::TeacherScorer;
 use tamer_study::pilot::{pilot_person, pilot_script};
 use tamer_study::{
-    Durability, Event, Protocol, Script, Session, VirtualClock, read_log, run_script,
+    Durability, Event, Protocol, Provenance, Script, Session, VirtualClock, read_log, run_script,
 };
 
 #[derive(Debug, Subcommand)]
@@ -51,9 +51,15 @@ pub struct RunArgs {
     /// The participant id: letters, digits, '-' or '_' ending in a number, e.g. P07.
     #[arg(long)]
     participant: String,
-    /// Where session logs go: <data>/<protocol id>/<participant>/session.jsonl.
-    #[arg(long, default_value = "study_data")]
-    data: PathBuf,
+    /// Where session logs go: <DIR>/<protocol id>/<participant>/session.jsonl (the same
+    /// flag as `gui`, `study export` and `analyze`).
+    #[arg(
+        long,
+        visible_alias = "data",
+        value_name = "DIR",
+        default_value = "study_data"
+    )]
+    data_dir: PathBuf,
     /// Run without a window, driven by --script on a virtual clock.
     #[arg(long)]
     headless: bool,
@@ -88,8 +94,13 @@ pub struct PilotArgs {
     #[arg(long, default_value_t = 12)]
     participants: u32,
     /// Where the session logs go, as for `study run`.
-    #[arg(long, default_value = "pilot_data")]
-    data: PathBuf,
+    #[arg(
+        long,
+        visible_alias = "data",
+        value_name = "DIR",
+        default_value = "pilot_data"
+    )]
+    data_dir: PathBuf,
     /// What scores the simulated speakers' phrases: the installed sentiment model (as the
     /// study does) or the phrase bank's own rating (needs no models).
     #[arg(long, value_enum, default_value = "model")]
@@ -110,8 +121,16 @@ pub enum PilotScorer {
 
 #[derive(Debug, Args)]
 pub struct ExportArgs {
-    /// The data directory the sessions wrote to (the --data of `study run`).
-    data_dir: PathBuf,
+    /// The data directory the sessions wrote to (the --data-dir of `study run`).
+    #[arg(
+        long = "data-dir",
+        value_name = "DIR",
+        required_unless_present = "data_dir"
+    )]
+    data_dir_flag: Option<PathBuf>,
+    /// The same, given without the flag.
+    #[arg(value_name = "DATA_DIR", conflicts_with = "data_dir_flag")]
+    data_dir: Option<PathBuf>,
     /// Where the CSV files go (created if needed).
     #[arg(long)]
     out: PathBuf,
@@ -169,20 +188,28 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
     let protocol = Protocol::load(&args.protocol)?;
     let script = Script::load(script_path, &protocol)?;
     let mut speech = speech_for(&script, args.models_dir.clone())?;
+    let provenance = headless_provenance(&protocol, &script, args.models_dir.clone());
     let mut clock = VirtualClock::default();
     let mut session = if resume {
-        Session::resume(
+        Session::resume_recorded(
             protocol,
-            &args.data,
+            &args.data_dir,
             &args.participant,
             &clock,
             args.accept_protocol_change,
+            provenance,
         )?
     } else {
         if args.accept_protocol_change {
             anyhow::bail!("--accept-protocol-change applies to `study resume`, not `study run`");
         }
-        Session::start(protocol, &args.data, &args.participant, &clock)?
+        Session::start_recorded(
+            protocol,
+            &args.data_dir,
+            &args.participant,
+            &clock,
+            provenance,
+        )?
     };
     if !args.fsync_every_event {
         session.set_durability(Durability::Grouped {
@@ -196,6 +223,20 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
         wall.elapsed().as_secs_f64(),
         args.json,
     )
+}
+
+/// What a headless session runs with: this build, the installed models, and the script's
+/// recordings as its audio input when it plays any.
+fn headless_provenance(
+    protocol: &Protocol,
+    script: &Script,
+    models_dir: Option<PathBuf>,
+) -> Provenance {
+    let models = ModelsDir::resolve(models_dir);
+    let audio = script
+        .needs_speech()
+        .then(tamer_study::AudioSource::headless_script);
+    Provenance::collect(super::build(), protocol, Some(&models), audio)
 }
 
 /// The speech pipeline a script needs (recorded speech, or phrases scored by the model).
@@ -266,7 +307,14 @@ fn pilot(args: PilotArgs) -> anyhow::Result<()> {
             speech = speech_for(&script, args.models_dir.clone())?;
         }
         let mut clock = VirtualClock::default();
-        let mut session = Session::start(protocol.clone(), &args.data, &participant, &clock)?;
+        let provenance = headless_provenance(&protocol, &script, args.models_dir.clone());
+        let mut session = Session::start_recorded(
+            protocol.clone(),
+            &args.data_dir,
+            &participant,
+            &clock,
+            provenance,
+        )?;
         session.set_durability(Durability::Grouped {
             max_wait: std::time::Duration::from_millis(100),
         });
@@ -285,8 +333,9 @@ fn pilot(args: PilotArgs) -> anyhow::Result<()> {
         );
     }
     println!(
-        "next: tamer-lab study export {} --out EXPORT && tamer-lab analyze EXPORT --out REPORT",
-        args.data.display()
+        "next: tamer-lab analyze --data-dir {} --out REPORT (or tamer-lab study export --data-dir {} --out EXPORT for the tables alone)",
+        args.data_dir.display(),
+        args.data_dir.display()
     );
     Ok(())
 }
@@ -337,15 +386,29 @@ fn report(
             "evaluations": evaluations,
         });
         println!("{value}");
-        return refuse_silent_conditions(log, &silent, discarded);
+    } else {
+        print_summary(log, summary, wall_s, outcome, &records, &evaluations);
     }
+    refuse_silent_conditions(log, &silent, discarded)?;
+    refuse_unfinished(log, outcome)
+}
+
+/// The summary as text.
+fn print_summary(
+    log: &Path,
+    summary: &tamer_study::RunSummary,
+    wall_s: f64,
+    outcome: &str,
+    records: &[tamer_study::Record],
+    evaluations: &[(String, f64)],
+) {
     println!(
         "{outcome}: {} events in {} ({:.0} s of session time in {wall_s:.1} s)",
         records.len(),
         log.display(),
         summary.seconds
     );
-    for (condition, mean) in &evaluations {
+    for (condition, mean) in evaluations {
         println!("  {condition:<18} agent score (mean greedy return) {mean:8.2}");
     }
     println!(
@@ -358,7 +421,24 @@ fn report(
     for (text, score) in &summary.utterances {
         println!("    {score:+.2}  {text:?}");
     }
-    refuse_silent_conditions(log, &silent, discarded)
+}
+
+/// A session the experimenter aborted, or that stopped before its end, is not a success:
+/// the exit status says so, for the scripts that run many sessions.
+fn refuse_unfinished(log: &Path, outcome: &str) -> anyhow::Result<()> {
+    match outcome {
+        "aborted" => bail!(
+            "the session was aborted; what it recorded is in {} (`study resume` cannot \
+             continue an aborted session: start the participant again or leave them out)",
+            log.display()
+        ),
+        "incomplete" => bail!(
+            "the session stopped before its end; continue it with `tamer-lab study resume` \
+             (its log is intact at {})",
+            log.display()
+        ),
+        _ => Ok(()),
+    }
 }
 
 /// A session whose spoken condition scored no utterance while utterances were heard (and
@@ -391,20 +471,30 @@ fn refuse_silent_conditions(
 }
 
 fn export(args: ExportArgs) -> anyhow::Result<()> {
-    if tamer_study::export::find_logs(&args.data_dir)?.is_empty() {
+    let data_dir = args
+        .data_dir_flag
+        .or(args.data_dir)
+        .expect("clap requires one of the two");
+    export_logs(&data_dir, &args.out)
+}
+
+/// Writes the tidy tables of every session log under `data_dir` to `out` and says what
+/// it wrote (`study export`, and `analyze --data-dir` before its report).
+pub fn export_logs(data_dir: &Path, out: &Path) -> anyhow::Result<()> {
+    if tamer_study::export::find_logs(data_dir)?.is_empty() {
         bail!(
-            "no session logs under {} (expected <data>/<protocol>/<participant>/session.jsonl)",
-            args.data_dir.display()
+            "no session logs under {} (expected <data-dir>/<protocol>/<participant>/session.jsonl)",
+            data_dir.display()
         );
     }
-    let summary = tamer_study::export::export(&args.data_dir, &args.out)?;
+    let summary = tamer_study::export::export(data_dir, out)?;
     for (log, reason) in &summary.skipped {
         eprintln!("warning: left out {}: {reason}", log.display());
     }
     println!(
         "{} session(s) from {}",
         summary.sessions,
-        args.data_dir.display()
+        data_dir.display()
     );
     for (path, rows) in &summary.tables {
         println!("  {:>7} rows  {}", rows, path.display());

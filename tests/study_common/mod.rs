@@ -66,7 +66,7 @@ pub fn headless_args<'a>(
         protocol,
         "--participant",
         participant,
-        "--data",
+        "--data-dir",
         data,
         "--headless",
         "--script",
@@ -94,11 +94,12 @@ pub fn tamer_lab_ok(args: &[&str]) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
-/// `tamer-lab study export DATA --out OUT`, which must succeed; its stdout.
+/// `tamer-lab study export --data-dir DATA --out OUT`, which must succeed; its stdout.
 pub fn study_export_ok(data: &Path, out: &Path) -> String {
     tamer_lab_ok(&[
         "study",
         "export",
+        "--data-dir",
         data.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
