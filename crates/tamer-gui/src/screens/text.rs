@@ -5,6 +5,7 @@
 use super::{condition_name, keys_grid, text_screen};
 use crate::worker::SessionInfo;
 use egui::{RichText, Ui};
+use tamer_learner::Condition;
 use tamer_study::{Block, Input, MicrophoneMode, Outcome};
 
 /// What the end screen's button asks for.
@@ -81,14 +82,35 @@ pub fn debrief(ui: &mut Ui, text: &str) -> Option<Input> {
     })
 }
 
-/// The end of the session, however it ended.
-pub fn ended(ui: &mut Ui, outcome: Outcome) -> Option<BackToStart> {
+/// The end of the session, however it ended. `silent` lists the spoken conditions whose
+/// learner heard nothing ([`crate::stats::SessionStats::silent_spoken_conditions`]): a finished
+/// session with one is not a clean finish, and the experimenter is told before the next
+/// participant sits down. `heard` is the utterances heard in the whole session.
+pub fn ended(
+    ui: &mut Ui,
+    outcome: Outcome,
+    silent: &[Condition],
+    heard: usize,
+) -> Option<BackToStart> {
     let text = match outcome {
         Outcome::Finished => "The session is complete. Thank you for taking part.",
         Outcome::ConsentDeclined => "Consent was declined; nothing more is recorded.",
         Outcome::Aborted => "The experimenter ended the session (recorded as aborted).",
     };
     text_screen(ui, "Session ended", text, |ui| {
+        if !silent.is_empty() {
+            let names: Vec<&str> = silent.iter().map(|c| c.id()).collect();
+            ui.colored_label(
+                ui.visuals().error_fg_color,
+                format!(
+                    "For the experimenter: not a clean finish. The spoken condition(s) {} \
+                     trained without one utterance reaching the learner ({heard} heard in \
+                     the session). Check the microphone and `tamer-lab models status` \
+                     before the next participant; the log keeps everything.",
+                    names.join(", ")
+                ),
+            );
+        }
         ui.button("Back to the start screen")
             .clicked()
             .then_some(BackToStart)
