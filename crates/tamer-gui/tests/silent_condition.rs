@@ -1,0 +1,62 @@
+//! The end screen's flag for a spoken condition that heard nothing, from the figures the
+//! GUI folds from the log: a headless session whose nlp block got no speech is flagged, one
+//! whose simulated teacher spoke is not, and key conditions never are.
+use std::path::Path;
+use tamer_env::EnvKind;
+use tamer_gui::stats::SessionStats;
+use tamer_learner::Condition;
+use tamer_study::{Protocol, Script, Session, VirtualClock, read_log, run_script};
+use tamer_teacher::oracle_for;
+
+fn protocol() -> Protocol {
+    let text = serde_json::json!({
+        "id": "silent", "title": "silent",
+        "domain": {"env": "mountain-car", "params": {"max_episode_steps": 100}},
+        "step_rate_hz": 10.0, "seed": 5,
+        "conditions": [{"condition": "deep-tamer"}, {"condition": "nlp"}],
+        "order": {"policy": "fixed"},
+        "practice": {"iterations": 0, "unit": "episodes", "condition": "deep-tamer"},
+        "training": {"episodes": 2},
+        "evaluation": {"runs": 1},
+        "pauses": {"key_pause_seconds": 2.0},
+        "keys": {"ArrowUp": 1.0, "ArrowDown": -1.0},
+        "microphone": "voice-activity",
+        "questionnaires": {"pre": [], "post_condition": []}
+    });
+    let origin = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols/silent.json");
+    Protocol::from_json(&text.to_string(), &origin).unwrap()
+}
+
+/// The spoken conditions the end screen flags after a session run from `script`.
+fn flagged(script: serde_json::Value) -> Vec<Condition> {
+    let dir = tempfile::tempdir().unwrap();
+    let p = protocol();
+    let script = Script::from_json(&script.to_string(), &dir.path().join("s.json"), &p).unwrap();
+    let mut clock = VirtualClock::default();
+    let mut session = Session::start(p, dir.path(), "P01", &clock).unwrap();
+    let oracle = Some(oracle_for(EnvKind::MountainCar));
+    run_script(
+        &mut session,
+        &mut clock,
+        &script,
+        None,
+        oracle,
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    let records = read_log(session.log_path()).unwrap().records;
+    SessionStats::from_records(&records).silent_spoken_conditions()
+}
+
+#[test]
+fn a_spoken_condition_that_heard_nothing_is_flagged_and_one_that_heard_speech_is_not() {
+    // Nobody speaks or presses a key: the nlp block heard nothing; deep-tamer is not spoken.
+    assert_eq!(flagged(serde_json::json!({})), [Condition::Nlp]);
+    // The simulated expert speaks in nlp (phrases rated by the bank) and presses keys in
+    // deep-tamer.
+    let teacher = serde_json::json!({"person": "expert", "scorer": "bank"});
+    assert_eq!(
+        flagged(serde_json::json!({"blocks": {"default": {"teacher": teacher}}})),
+        []
+    );
+}
