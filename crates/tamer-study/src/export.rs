@@ -41,7 +41,8 @@ type ShownStep = (f64, Vec<f64>, usize);
 pub struct ExportSummary {
     /// Session logs read.
     pub sessions: usize,
-    /// Each file written and its number of data rows.
+    /// Each file written and its number of data rows; last, `codebook.json` and its number
+    /// of column entries.
     pub tables: Vec<(PathBuf, usize)>,
     /// Logs left out because they could not be read, with the reason: one damaged log
     /// must not keep every other participant out of the tables.
@@ -628,8 +629,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             outcomes.push(row);
         }
     }
-    let mut tables = Vec::new();
-    for t in [
+    let written = [
         &participants,
         &sessions,
         &conditions,
@@ -639,9 +639,13 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         &items,
         &scores,
         &outcomes,
-    ] {
+    ];
+    let mut tables = Vec::new();
+    for t in written {
         tables.push(t.write(out)?);
     }
+    let headers = written.map(|t| (t.name, t.header.as_slice()));
+    tables.push(crate::codebook::write(out, &headers, &logs)?);
     Ok(ExportSummary {
         sessions: logs.len() - skipped.len(),
         tables,

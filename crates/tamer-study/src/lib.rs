@@ -47,6 +47,7 @@
 #![warn(missing_docs)]
 
 pub mod clock;
+pub mod codebook;
 mod error;
 pub mod export;
 pub mod headless;
