@@ -1,24 +1,18 @@
 //! Tidy CSV tables from the session logs, for R, pandas and `tamer-lab analyze`.
 //!
 //! [`export`] reads every `<data>/<protocol>/<participant>/session.jsonl` and writes, one row
-//! per observation (long format), with a header line:
-//!
-//! | file | one row per | columns |
-//! |---|---|---|
-//! | `participants.csv` | participant | participant, protocol, domain, number, order, then each score and category of the forms filled in outside a condition (demographics, NARS with `nars_total` = S1 + S2 + S3, Mini-IPIP, teaching experience; an ordered choice such as education gives its rank under its name and the choice under `<name>_label`) |
-//! | `sessions.csv` | session log | participant, protocol, protocol_file, protocol_sha256 (of the text the session last ran on; empty in older logs), domain, status (finished, aborted, consent_declined, incomplete), resumes, events, session_seconds, started_unix, torn_bytes, reaction_delay (seconds, fitted in practice; empty when not measured) |
-//! | `conditions.csv` | participant x condition trained | participant, domain, condition, condition_position (1-based), episodes, training_seconds, end_reason, feedback_events, key_feedback, speech_feedback, agent_score |
-//! | `episodes.csv` | training episode | participant, domain, condition, condition_position, episode, episode_return, steps, training_seconds |
-//! | `evaluations.csv` | greedy evaluation run | participant, domain, condition, condition_position, run, episode_return |
-//! | `feedback.csv` | feedback event | participant, domain, condition, condition_position, time, arrived, step, source, value, transcript, credited_pairs, oracle_value |
-//! | `questionnaire_items.csv` | answered item | participant, instrument, condition, item, position (1-based place on the form as shown; empty in older logs), response, text |
-//! | `questionnaire_scores.csv` | score | participant, instrument, condition, score, value, category |
-//! | `outcomes.csv` | participant x condition | participant, domain, condition, condition_position, sus, tlx_raw, tlx_weighted, agent_score, then the participant's covariates as in `participants.csv` |
+//! per observation (long format), with a header line, `participants.csv`, `sessions.csv`,
+//! `conditions.csv`, `episodes.csv`, `evaluations.csv`, `feedback.csv`,
+//! `questionnaire_items.csv`, `questionnaire_scores.csv` and `outcomes.csv`, and beside them
+//! `codebook.json` ([`crate::codebook`]): what one row of each table is and, for every column
+//! of every header written, its type, unit, allowed values and meaning, the questionnaire
+//! columns of `participants.csv` and `outcomes.csv` described from their forms.
 //!
 //! In `feedback.csv`, `time` is when the feedback is credited from (the key press, or the
 //! speech onset), `arrived` when it reached the learner, `step` the agent's step counter
 //! then, and `oracle_value` the domain oracle's verdict (tamer-teacher, [-2, 2]) on the last
-//! step shown at or before `time`. Practice is not data and appears in no table. Steps and
+//! step shown at or before `time`; a row of spoken advice names the action in `advice`, has no
+//! `value`, and its `oracle_value` judges the advised action in that step's state. Practice is not data and appears in no table. Steps and
 //! feedback of an episode cut off by a crash and trained again after the resume are left
 //! out ([`crate::superseded`]); the log keeps them. Empty cells are missing values.
 
