@@ -586,6 +586,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         }
         people.push(p);
     }
+    move_unranked_choices_to_labels(&mut people);
     let covariates: Vec<String> = {
         let mut names: Vec<String> = people
             .iter()
@@ -683,6 +684,33 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
 
 /// Records a participant-level score under its bare name, or `<instrument>_<name>` when
 /// another form already used the name.
+/// An ordered choice gives its rank under its name and the choice under `<name>_label`;
+/// a choice without a rank ("prefer not to say") has only the choice, which would land in
+/// the rank's column as text. Where another participant's `<name>_label` shows the item is
+/// ranked, such a choice moves to the label and the rank stays empty.
+fn move_unranked_choices_to_labels(people: &mut [Participant]) {
+    let ranked: std::collections::BTreeSet<String> = people
+        .iter()
+        .flat_map(|p| p.covariates.keys())
+        .filter_map(|k| k.strip_suffix("_label").map(str::to_owned))
+        .collect();
+    for p in people {
+        for name in &ranked {
+            let label = format!("{name}_label");
+            if p.covariates.contains_key(&label) {
+                continue;
+            }
+            if let Some(choice) = p.covariates.get(name)
+                && choice.parse::<f64>().is_err()
+            {
+                let choice = choice.clone();
+                p.covariates.insert(name.clone(), String::new());
+                p.covariates.insert(label, choice);
+            }
+        }
+    }
+}
+
 fn covariate(p: &mut Participant, instrument: &str, name: &str, value: String) {
     let key = if p.covariates.contains_key(name) {
         format!("{instrument}_{name}")

@@ -117,13 +117,13 @@ fn the_codebook_describes_every_column_written_and_the_data_fit_it() {
     let data = dir.path().join("data");
     let teacher = |seed: u32| serde_json::json!({"default": {"teacher": {"person": "expert", "scorer": "bank", "seed": seed}}});
     run(&data, "P01", serde_json::json!({"blocks": teacher(1)}));
-    // A second participant who answers differently, in their own words for gender. Both keep
-    // to valued choices of the ordered items: the export writes an answer without a value
-    // (`prefer_not_to_say`) into the item's numeric column instead of `<item>_label`, which
-    // the type check below would (rightly) refuse.
+    // A second participant who answers differently, in their own words for gender, and
+    // declines to rank an ordered item: `prefer_not_to_say` has no rank, so it belongs in
+    // `english_first_language_label` with the rank left empty (the type check below refuses
+    // text in the rank's integer column).
     let demographics = serde_json::json!({
         "age": 41, "gender": {"choice": "self_describe", "text": "agender"}, "race": "asian",
-        "education": "bachelor", "english_first_language": "yes"
+        "education": "bachelor", "english_first_language": "prefer_not_to_say"
     });
     run(
         &data,
