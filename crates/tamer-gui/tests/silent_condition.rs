@@ -8,8 +8,13 @@ use tamer_learner::Condition;
 use tamer_study::{Protocol, Script, Session, VirtualClock, read_log, run_script};
 use tamer_teacher::oracle_for;
 
-fn protocol() -> Protocol {
-    let text = serde_json::json!({
+mod common;
+
+use common::{advance, click, harness, shows};
+
+/// Two short conditions, keys and evaluative speech, without practice or forms.
+fn protocol_json() -> serde_json::Value {
+    serde_json::json!({
         "id": "silent", "title": "silent",
         "domain": {"env": "mountain-car", "params": {"max_episode_steps": 100}},
         "step_rate_hz": 10.0, "seed": 5,
@@ -22,7 +27,11 @@ fn protocol() -> Protocol {
         "keys": {"ArrowUp": 1.0, "ArrowDown": -1.0},
         "microphone": "voice-activity",
         "questionnaires": {"pre": [], "post_condition": []}
-    });
+    })
+}
+
+fn protocol() -> Protocol {
+    let text = protocol_json();
     let origin = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols/silent.json");
     Protocol::from_json(&text.to_string(), &origin).unwrap()
 }
@@ -59,4 +68,32 @@ fn a_spoken_condition_that_heard_nothing_is_flagged_and_one_that_heard_speech_is
         flagged(serde_json::json!({"blocks": {"default": {"teacher": teacher}}})),
         []
     );
+}
+
+/// Through the window: the session runs to its end with nobody speaking, and the end
+/// screen says it is not a clean finish.
+#[test]
+fn the_end_screen_says_a_spoken_condition_heard_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("silent.json");
+    std::fs::write(&path, protocol_json().to_string()).unwrap();
+    let (mut h, clock) = harness(&path, &dir.path().join("data"), false);
+    click(&mut h, "Start session");
+    for _ in 0..120 {
+        if shows(&h, "Session ended") {
+            break;
+        }
+        for label in ["I agree: continue", "Continue", "Finish"] {
+            if shows(&h, label) {
+                click(&mut h, label);
+            }
+        }
+        advance(&mut h, &clock, 1.0);
+    }
+    assert!(shows(&h, "Session ended"), "the session did not end");
+    assert!(shows(&h, "not a clean finish"));
+    assert!(shows(
+        &h,
+        "The spoken condition(s) nlp trained without one utterance"
+    ));
 }
