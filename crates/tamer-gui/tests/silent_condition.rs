@@ -2,11 +2,9 @@
 //! GUI folds from the log: a headless session whose nlp block got no speech is flagged, one
 //! whose simulated teacher spoke is not, and key conditions never are.
 use std::path::Path;
-use tamer_env::EnvKind;
 use tamer_gui::stats::SessionStats;
 use tamer_learner::Condition;
-use tamer_study::{Protocol, Script, Session, VirtualClock, read_log, run_script};
-use tamer_teacher::oracle_for;
+use tamer_study::{Protocol, Script, read_log, run_session};
 
 mod common;
 
@@ -41,19 +39,8 @@ fn flagged(script: serde_json::Value) -> Vec<Condition> {
     let dir = tempfile::tempdir().unwrap();
     let p = protocol();
     let script = Script::from_json(&script.to_string(), &dir.path().join("s.json"), &p).unwrap();
-    let mut clock = VirtualClock::default();
-    let mut session = Session::start(p, dir.path(), "P01", &clock).unwrap();
-    let oracle = Some(oracle_for(EnvKind::MountainCar));
-    run_script(
-        &mut session,
-        &mut clock,
-        &script,
-        None,
-        oracle,
-        &mut |_, _, _| {},
-    )
-    .unwrap();
-    let records = read_log(session.log_path()).unwrap().records;
+    let log = run_session(p, dir.path(), "P01", &script).unwrap();
+    let records = read_log(&log).unwrap().records;
     SessionStats::from_records(&records).silent_spoken_conditions()
 }
 

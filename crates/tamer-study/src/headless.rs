@@ -712,6 +712,31 @@ enum Due {
     Score(Utterance),
 }
 
+/// Starts `participant`'s session of `protocol` in `data_dir` and runs `script` to its end
+/// on a virtual clock from 0, with the domain's oracle for the script's simulated teachers;
+/// returns the session's log. The whole headless run for callers that show no progress and
+/// play no recordings (tests, embedders): a script that plays WAV files needs
+/// [`run_script`] with a speech pipeline.
+pub fn run_session(
+    protocol: crate::Protocol,
+    data_dir: &Path,
+    participant: &str,
+    script: &Script,
+) -> Result<PathBuf, ScriptError> {
+    let oracle = tamer_teacher::oracle_for(protocol.domain.kind());
+    let mut clock = VirtualClock::default();
+    let mut session = Session::start(protocol, data_dir, participant, &clock)?;
+    run_script(
+        &mut session,
+        &mut clock,
+        script,
+        None,
+        Some(oracle),
+        &mut |_, _, _| {},
+    )?;
+    Ok(session.log_path().to_owned())
+}
+
 /// Runs `session` to its end (or until the script aborts it) on `clock`.
 ///
 /// `speech` is needed when the script plays WAV files or a teacher scores with the

@@ -75,7 +75,9 @@ pub fn error_text(error: &dyn std::error::Error) -> String {
     text
 }
 pub use error::StudyError;
-pub use headless::{RunSummary, Script, ScriptError, modelled_speech_timing, run_script};
+pub use headless::{
+    RunSummary, Script, ScriptError, modelled_speech_timing, run_script, run_session,
+};
 pub use order::{OrderPolicy, PlanRow, participant_id, participant_number, williams_square};
 pub use protocol::{
     ConditionSpec, Domain, Evaluation, MicrophoneMode, Pauses, Practice, PracticeUnit, Protocol,

@@ -1,10 +1,8 @@
 //! Spoken advice through a whole study: a headless nlp-advice session with a simulated
 //! expert who advises, its log, and the exported tables that carry the advice.
 use std::path::Path;
-use tamer_env::EnvKind;
 use tamer_study::export::export;
-use tamer_study::{Event, Protocol, Script, Session, VirtualClock, read_log, run_script};
-use tamer_teacher::oracle_for;
+use tamer_study::{Event, Protocol, Script, read_log, run_session};
 
 fn protocol() -> Protocol {
     let text = serde_json::json!({
@@ -51,19 +49,8 @@ fn advice_is_logged_and_exported_with_its_action_and_the_oracles_verdict_on_it()
         "blocks": {"default": {"teacher": {"person": "expert", "scorer": "bank"}}}
     });
     let script = Script::from_json(&script.to_string(), &dir.path().join("s.json"), &p).unwrap();
-    let mut clock = VirtualClock::default();
-    let mut session = Session::start(p, dir.path(), "P01", &clock).unwrap();
-    let oracle = Some(oracle_for(EnvKind::MountainCar));
-    run_script(
-        &mut session,
-        &mut clock,
-        &script,
-        None,
-        oracle,
-        &mut |_, _, _| {},
-    )
-    .unwrap();
-    let records = read_log(session.log_path()).unwrap().records;
+    let log = run_session(p, dir.path(), "P01", &script).unwrap();
+    let records = read_log(&log).unwrap().records;
     let advice: Vec<&str> = (records.iter())
         .filter_map(|r| match &r.event {
             Event::Advice {

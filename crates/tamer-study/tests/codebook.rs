@@ -4,10 +4,8 @@
 //! column added to the export without an entry in `codebook.rs` fails here.
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use tamer_env::EnvKind;
 use tamer_study::export::export;
-use tamer_study::{Protocol, Script, Session, VirtualClock, run_script};
-use tamer_teacher::oracle_for;
+use tamer_study::{Protocol, Script, Session, VirtualClock, run_session};
 
 fn protocols_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols")
@@ -75,18 +73,7 @@ fn run(data: &Path, participant: &str, mut script: serde_json::Value) {
     script["scoring_seconds"] = 0.3.into();
     let source = data.join(format!("{participant}.json"));
     let script = Script::from_json(&script.to_string(), &source, &p).unwrap();
-    let mut clock = VirtualClock::default();
-    let mut session = Session::start(p, data, participant, &clock).unwrap();
-    let oracle = Some(oracle_for(EnvKind::MountainCar));
-    run_script(
-        &mut session,
-        &mut clock,
-        &script,
-        None,
-        oracle,
-        &mut |_, _, _| {},
-    )
-    .unwrap();
+    run_session(p, data, participant, &script).unwrap();
 }
 
 /// A CSV file's header and rows.

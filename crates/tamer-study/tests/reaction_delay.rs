@@ -1,9 +1,7 @@
 //! Practice measures the participant's reaction delay, and the conditions credit a window
 //! around it: a simulated teacher of known delay teaches through the real session.
 use std::path::{Path, PathBuf};
-use tamer_env::EnvKind;
-use tamer_study::{Event, Protocol, Script, Session, VirtualClock, read_log, run_script};
-use tamer_teacher::oracle_for;
+use tamer_study::{Event, Protocol, Script, read_log, run_session};
 
 fn protocols_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols")
@@ -36,19 +34,8 @@ fn run(person: &str) -> (Option<f64>, Vec<usize>, Vec<usize>) {
         serde_json::json!({"blocks": {"default": {"teacher": {"person": person, "seed": 2}}}});
     let script =
         Script::from_json(&script.to_string(), &dir.path().join("s.json"), &protocol).unwrap();
-    let mut clock = VirtualClock::starting_at(0.0);
-    let mut session = Session::start(protocol, dir.path(), "P01", &clock).unwrap();
-    let oracle = oracle_for(EnvKind::MountainCar);
-    run_script(
-        &mut session,
-        &mut clock,
-        &script,
-        None,
-        Some(oracle),
-        &mut |_, _, _| {},
-    )
-    .unwrap();
-    let records = read_log(session.log_path()).unwrap().records;
+    let log = run_session(protocol, dir.path(), "P01", &script).unwrap();
+    let records = read_log(&log).unwrap().records;
     let out = dir.path().join("csv");
     tamer_study::export::export(dir.path(), &out).unwrap();
     let sessions = std::fs::read_to_string(out.join("sessions.csv")).unwrap();
