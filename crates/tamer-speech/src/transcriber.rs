@@ -145,42 +145,46 @@ impl Transcript {
 
     /// Why this text is not what anyone said, if it is not: see [`Hallucination`].
     pub fn hallucination(&self) -> Option<Hallucination> {
+        self.hallucination_in(&spoken_words(&self.text))
+    }
+
+    /// The words to act on: [`spoken_words`] of the text, or nothing for a hallucination.
+    pub fn heard_words(&self) -> String {
         let words = spoken_words(&self.text);
-        if words.is_empty() {
+        if self.hallucination_in(&words).is_some() {
+            return String::new();
+        }
+        words
+    }
+
+    /// [`Transcript::hallucination`] for the text's [`spoken_words`].
+    fn hallucination_in(&self, words: &str) -> Option<Hallucination> {
+        let said = word_list(words);
+        if said.is_empty() {
             return None;
         }
         if self.no_speech_prob > NO_SPEECH_THRESHOLD && self.mean_logprob < LOGPROB_THRESHOLD {
             return Some(Hallucination::NoSpeech);
         }
-        if echoes_prompt(&words) {
+        if echoes_prompt(&said) {
             return Some(Hallucination::PromptEcho);
         }
-        if is_repetition_loop(&words) {
+        if is_repetition_loop(&said) {
             return Some(Hallucination::Repetition);
         }
-        if word_list(&words)
-            .iter()
-            .all(|w| CONTENTLESS_WORDS.contains(&w.as_str()))
-        {
+        if said.iter().all(|w| CONTENTLESS_WORDS.contains(&w.as_str())) {
             return Some(Hallucination::NoContent);
         }
         None
-    }
-
-    /// The words to act on: [`spoken_words`] of the text, or nothing for a hallucination.
-    pub fn heard_words(&self) -> String {
-        if self.hallucination().is_some() {
-            return String::new();
-        }
-        spoken_words(&self.text)
     }
 }
 
 /// Text Whisper writes for audio that holds no words, dropped before scoring.
 ///
 /// Whisper is a language model over audio: given silence or noise with no speech in it,
-/// it still writes likely text. The three tests are the ones OpenAI's reference decoder
-/// and whisper.cpp apply, adapted to single short utterances.
+/// it still writes likely text. The first three tests are the ones OpenAI's reference
+/// decoder and whisper.cpp apply, adapted to single short utterances; the fourth catches
+/// what tiny.en writes for noise and silence with the feedback prompt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Hallucination {
@@ -242,22 +246,20 @@ fn word_list(text: &str) -> Vec<String> {
         .collect()
 }
 
-/// Whether `words` hold [`PROMPT_ECHO_WORDS`] consecutive words of the prompt.
-fn echoes_prompt(words: &str) -> bool {
+/// Whether the words `said` hold [`PROMPT_ECHO_WORDS`] consecutive words of the prompt.
+fn echoes_prompt(said: &[String]) -> bool {
     let prompt = word_list(FEEDBACK_PROMPT);
-    let said = word_list(words);
     said.windows(PROMPT_ECHO_WORDS)
         .any(|run| prompt.windows(PROMPT_ECHO_WORDS).any(|p| p == run))
 }
 
-/// Whether `words` are a [`Hallucination::Repetition`].
-fn is_repetition_loop(words: &str) -> bool {
-    let said = word_list(words);
+/// Whether the words `said` are a [`Hallucination::Repetition`].
+fn is_repetition_loop(said: &[String]) -> bool {
     if said.len() < REPETITION_MIN_WORDS {
         return false;
     }
     let mut counts: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
-    for word in &said {
+    for word in said {
         *counts.entry(word).or_default() += 1;
     }
     counts.values().any(|&n| 2 * n > said.len())
