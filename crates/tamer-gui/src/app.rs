@@ -252,8 +252,8 @@ impl GuiApp {
                 self.send_input(input);
             }
             ScreenView::Ended(outcome) => {
-                let silent = last.stats.silent_spoken_conditions();
-                if text::ended(ui, *outcome, &silent, last.stats.heard).is_some() {
+                let silent = &last.silent_conditions;
+                if text::ended(ui, *outcome, silent, last.stats.heard).is_some() {
                     self.worker.send(Command::CloseSession);
                     self.start.participant = self.start.next_free_participant();
                 }

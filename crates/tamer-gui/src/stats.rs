@@ -53,8 +53,6 @@ pub struct BlockStats {
     pub feedback: Vec<FeedbackMark>,
     /// Halts by reason: key pauses, speaking halts, experimenter pauses.
     pub halts: HaltCounts,
-    /// Pieces of spoken advice the learner took.
-    pub advice: u32,
 }
 
 /// How often the agent halted, and for how long.
@@ -175,7 +173,6 @@ impl SessionStats {
                             evaluation: None,
                             feedback: Vec::new(),
                             halts: HaltCounts::default(),
-                            advice: 0,
                         });
                     }
                 }
@@ -209,11 +206,6 @@ impl SessionStats {
                         transcript: transcript.clone(),
                         prediction: None,
                     });
-                }
-            }
-            Event::Advice { .. } => {
-                if let Some(b) = self.current() {
-                    b.advice += 1;
                 }
             }
             Event::Halted { reason, .. } => {
@@ -286,22 +278,6 @@ impl SessionStats {
             }
             _ => {}
         }
-    }
-
-    /// Spoken conditions that ran to their evaluation without one spoken verdict or piece
-    /// of advice reaching the learner: the session did not test what it was meant to
-    /// (a dead microphone, or a speech path that failed on every utterance).
-    pub fn silent_spoken_conditions(&self) -> Vec<Condition> {
-        self.blocks
-            .iter()
-            .filter(|b| b.evaluation.is_some() && b.advice == 0)
-            .filter(|b| {
-                !b.feedback
-                    .iter()
-                    .any(|f| f.source == FeedbackSource::Speech)
-            })
-            .filter_map(|b| b.condition.filter(|c| c.spoken()))
-            .collect()
     }
 
     /// Attaches H's prediction to the last feedback mark (see the module doc).

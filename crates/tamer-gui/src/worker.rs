@@ -202,6 +202,9 @@ pub struct Published {
     pub heard: Option<Heard>,
     /// The last error (a session that would not start, a log that failed).
     pub error: Option<String>,
+    /// Once the session has ended: its spoken conditions that trained without one
+    /// utterance reaching the learner ([`tamer_study::LogContents::spoken_conditions_without_speech`]).
+    pub silent_conditions: Vec<Condition>,
 }
 
 impl Published {
@@ -224,6 +227,7 @@ impl Published {
             scoring: 0,
             heard: None,
             error: None,
+            silent_conditions: Vec::new(),
         }
     }
 }
@@ -497,6 +501,7 @@ impl State {
                 self.published.view = None;
                 self.published.notice = None;
                 self.published.stats = Arc::default();
+                self.published.silent_conditions.clear();
                 self.open_mic(MicrophoneMode::VoiceActivity);
             }
             Command::Tick => {}
@@ -679,6 +684,11 @@ impl State {
                 }
                 Event::Ignored { input, reason } => {
                     self.published.notice = Some((record.time, format!("{input}: {reason}")));
+                }
+                Event::SessionFinished | Event::SessionAborted => {
+                    self.published.silent_conditions = read_log(r.session.log_path())
+                        .map(|log| log.spoken_conditions_without_speech())
+                        .unwrap_or_default();
                 }
                 _ => {}
             }

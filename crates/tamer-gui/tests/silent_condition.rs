@@ -1,8 +1,8 @@
-//! The end screen's flag for a spoken condition that heard nothing, from the figures the
-//! GUI folds from the log: a headless session whose nlp block got no speech is flagged, one
-//! whose simulated teacher spoke is not, and key conditions never are.
+//! The end screen's flag for a spoken condition that heard nothing, read from the log as
+//! the worker reads it at the session's end: a headless session whose nlp block got no
+//! speech is flagged, one whose simulated teacher spoke is not, and key conditions never
+//! are; and through the window, the end screen shows it.
 use std::path::Path;
-use tamer_gui::stats::SessionStats;
 use tamer_learner::Condition;
 use tamer_study::{Protocol, Script, read_log, run_session};
 
@@ -40,8 +40,7 @@ fn flagged(script: serde_json::Value) -> Vec<Condition> {
     let p = protocol();
     let script = Script::from_json(&script.to_string(), &dir.path().join("s.json"), &p).unwrap();
     let log = run_session(p, dir.path(), "P01", &script).unwrap();
-    let records = read_log(&log).unwrap().records;
-    SessionStats::from_records(&records).silent_spoken_conditions()
+    read_log(&log).unwrap().spoken_conditions_without_speech()
 }
 
 #[test]

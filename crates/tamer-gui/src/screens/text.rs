@@ -83,7 +83,7 @@ pub fn debrief(ui: &mut Ui, text: &str) -> Option<Input> {
 }
 
 /// The end of the session, however it ended. `silent` lists the spoken conditions whose
-/// learner heard nothing ([`crate::stats::SessionStats::silent_spoken_conditions`]): a finished
+/// learner heard nothing ([`crate::Published::silent_conditions`]): a finished
 /// session with one is not a clean finish, and the experimenter is told before the next
 /// participant sits down. `heard` is the utterances heard in the whole session.
 pub fn ended(
