@@ -1,0 +1,357 @@
+//! The live microphone path, end to end, through a real sound server: a PulseAudio null sink
+//! is a virtual microphone, recorded clips are played into it with `paplay`, and cpal captures
+//! its monitor through ALSA's PulseAudio plugin, exactly as it captures a USB headset.
+//!
+//! - `tamer-lab listen --json` must print each of the clip's five utterances, with its words
+//!   and the sign of its verdict, and onsets spaced as the clip spaces them.
+//! - `tamer-lab gui` under Xvfb, in a spoken condition, must log those utterances as scored
+//!   feedback, and name the capture device in the session's provenance.
+//!
+//! Each test starts its own PulseAudio daemon (no default script, so suspend-on-idle is never
+//! loaded and the sink's monitor keeps delivering samples) on a socket in a temporary folder,
+//! and stops it at the end. Needs `pulseaudio`, `pulseaudio-utils` and `libasound2-plugins`
+//! (scripts/setup.sh installs them) and the installed models.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+/// The null sink's name; its monitor source is the virtual microphone.
+const SINK: &str = "tamer_test_mic";
+/// Five phrases, 1.5 s apart (assets/audio/fixtures.json describes each segment).
+const CLIP: &str = "assets/audio/multi_utterance.wav";
+
+/// A PulseAudio daemon of this test's own, stopped when dropped.
+struct VirtualMicrophone {
+    dir: tempfile::TempDir,
+    daemon: Child,
+}
+
+impl VirtualMicrophone {
+    fn start() -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        let socket = dir.path().join("native");
+        let daemon = Command::new("pulseaudio")
+            .args([
+                "-n",
+                "--daemonize=no",
+                "--exit-idle-time=-1",
+                "--use-pid-file=no",
+            ])
+            .arg("--log-target=stderr")
+            .arg("-L")
+            .arg(format!(
+                "module-native-protocol-unix auth-anonymous=1 socket={}",
+                socket.display()
+            ))
+            .arg("-L")
+            .arg(format!("module-null-sink sink_name={SINK} rate=48000"))
+            .env("HOME", dir.path())
+            .env("XDG_RUNTIME_DIR", dir.path())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("pulseaudio runs (install pulseaudio: scripts/setup.sh)");
+        let mic = Self { dir, daemon };
+        let started = Instant::now();
+        while !mic.pactl(&["info"]).status.success() {
+            assert!(
+                started.elapsed() < Duration::from_secs(15),
+                "PulseAudio did not answer on {} within 15 s",
+                socket.display()
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        for (what, name) in [
+            ("set-default-source", format!("{SINK}.monitor")),
+            ("set-default-sink", SINK.to_string()),
+        ] {
+            let out = mic.pactl(&[what, &name]);
+            assert!(out.status.success(), "pactl {what} {name}: {out:?}");
+        }
+        let modules = mic.pactl(&["list", "short", "modules"]);
+        let modules = String::from_utf8_lossy(&modules.stdout);
+        assert!(
+            !modules.contains("module-suspend-on-idle"),
+            "suspend-on-idle would stop the monitor between clips: {modules}"
+        );
+        mic
+    }
+
+    /// The environment a client of this daemon needs.
+    fn server(&self) -> String {
+        format!("unix:{}", self.dir.path().join("native").display())
+    }
+
+    fn pactl(&self, args: &[&str]) -> std::process::Output {
+        Command::new("pactl")
+            .args(args)
+            .env("PULSE_SERVER", self.server())
+            .output()
+            .expect("pactl runs (install pulseaudio-utils: scripts/setup.sh)")
+    }
+
+    /// Plays a WAV into the sink, as a person speaking into the microphone, and waits for
+    /// it to finish.
+    fn play(&self, wav: &Path) {
+        let out = Command::new("paplay")
+            .arg(format!("--device={SINK}"))
+            .arg(wav)
+            .env("PULSE_SERVER", self.server())
+            .output()
+            .expect("paplay runs (install pulseaudio-utils: scripts/setup.sh)");
+        assert!(out.status.success(), "paplay {}: {out:?}", wav.display());
+    }
+}
+
+impl Drop for VirtualMicrophone {
+    fn drop(&mut self) {
+        let _ = self.daemon.kill();
+        let _ = self.daemon.wait();
+    }
+}
+
+/// The clip's segments from the fixture list: (transcript, expected sign, onset in the clip).
+fn clip_segments() -> Vec<(String, i64, f64)> {
+    let text = std::fs::read_to_string(Path::new(ROOT).join("assets/audio/fixtures.json")).unwrap();
+    let list: Value = serde_json::from_str(&text).unwrap();
+    let clip = list["fixtures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["file"] == "multi_utterance.wav")
+        .expect("multi_utterance.wav in fixtures.json")
+        .clone();
+    clip["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["transcript"].as_str().unwrap().to_string(),
+                s["expected_sign"].as_i64().unwrap(),
+                s["onset_s"].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// Lower-case words without punctuation.
+fn words(text: &str) -> String {
+    text.to_lowercase()
+        .chars()
+        .filter(|c| c.is_alphanumeric() || c.is_whitespace())
+        .collect::<String>()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Checks that `heard` (transcript, score, onset) is the clip's segments in order: the same
+/// words, the expected sign where there is one, and onsets spaced as in the clip (the
+/// capture clock counts samples, so spacing survives any start offset).
+fn assert_heard_the_clip(heard: &[(String, f64, f64)]) {
+    let segments = clip_segments();
+    assert_eq!(
+        heard.len(),
+        segments.len(),
+        "one utterance per phrase: heard {heard:?}"
+    );
+    for ((transcript, score, _), (want, sign, _)) in heard.iter().zip(&segments) {
+        assert_eq!(words(transcript), words(want), "transcript of '{want}'");
+        if *sign != 0 {
+            assert_eq!(
+                score.signum() as i64,
+                *sign,
+                "'{transcript}' scored {score}"
+            );
+        }
+    }
+    for i in 1..heard.len() {
+        let spacing = heard[i].2 - heard[i - 1].2;
+        let want = segments[i].2 - segments[i - 1].2;
+        assert!(
+            (spacing - want).abs() < 0.15,
+            "onset spacing {spacing:.3} s between '{}' and '{}', the clip has {want:.3} s",
+            heard[i - 1].0,
+            heard[i].0
+        );
+    }
+}
+
+/// Lines of a child's pipe, as they come.
+fn lines(pipe: impl std::io::Read + Send + 'static) -> mpsc::Receiver<String> {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(pipe).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+#[test]
+fn listen_hears_clips_played_into_a_virtual_microphone() {
+    let mic = VirtualMicrophone::start();
+    let mut listen = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(["listen", "--json"])
+        .env("PULSE_SERVER", mic.server())
+        .current_dir(ROOT)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = lines(listen.stdout.take().unwrap());
+    let stderr = lines(listen.stderr.take().unwrap());
+    let mut said = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let line = stderr
+            .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+            .unwrap_or_else(|_| panic!("listen never opened the device; it said {said:?}"));
+        said.push(line.clone());
+        if line.starts_with("listening on") {
+            break;
+        }
+    }
+    mic.play(&Path::new(ROOT).join(CLIP));
+
+    let mut heard = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while heard.len() < clip_segments().len() {
+        let Ok(line) = stdout.recv_timeout(deadline.saturating_duration_since(Instant::now()))
+        else {
+            break;
+        };
+        let v: Value = serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line}"));
+        heard.push((
+            v["transcript"].as_str().unwrap().to_string(),
+            v["score"].as_f64().unwrap(),
+            v["onset"].as_f64().unwrap(),
+        ));
+    }
+    let _ = listen.kill();
+    let _ = listen.wait();
+    said.extend(stderr.try_iter());
+    assert_heard_the_clip(&heard);
+    assert!(
+        said[..].iter().any(|l| l.contains("48000 Hz")),
+        "captured at the sink's 48 kHz (resampled to 16 kHz): {said:?}"
+    );
+}
+
+/// A one-condition protocol (language feedback, voice activity detection, no practice or
+/// forms) written into `dir`.
+fn spoken_protocol(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(Path::new(ROOT).join("study_protocols/demo.json")).unwrap();
+    let mut p: Value = serde_json::from_str(&text).unwrap();
+    p["id"] = "live".into();
+    p["conditions"] = serde_json::json!([{"condition": "nlp"}]);
+    p["microphone"] = "voice-activity".into();
+    p["practice"]["iterations"] = 0.into();
+    p["training"]["minutes"] = 1.0.into();
+    p["questionnaires"] = serde_json::json!({
+        "dir": format!("{ROOT}/study_protocols/questionnaires"),
+        "pre": [],
+        "post_condition": [],
+    });
+    let path = dir.join("live.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&p).unwrap()).unwrap();
+    path
+}
+
+fn log_records(log: &Path) -> Vec<Value> {
+    std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+#[test]
+fn gui_spoken_condition_scores_speech_from_a_virtual_microphone() {
+    let mic = VirtualMicrophone::start();
+    let dir = tempfile::tempdir().unwrap();
+    let protocol = spoken_protocol(dir.path());
+    let data = dir.path().join("data");
+    let shot = dir.path().join("window.png");
+    let mut gui = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1600x900x24"])
+        .arg(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(["gui", "--participant", "P01", "--auto-advance"])
+        .args(["--run-seconds", "50"])
+        .arg("--protocol")
+        .arg(&protocol)
+        .arg("--data-dir")
+        .arg(&data)
+        .arg("--screenshot")
+        .arg(&shot)
+        .env("PULSE_SERVER", mic.server())
+        .current_dir(ROOT)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("xvfb-run runs (install the xvfb package: scripts/setup.sh)");
+    let log = data.join("live/P01/session.jsonl");
+    let deadline = Instant::now() + Duration::from_secs(40);
+    while !log_records(&log)
+        .iter()
+        .any(|r| r["event"] == "stage_started" && r["name"] == "training nlp")
+    {
+        if Instant::now() > deadline || gui.try_wait().unwrap().is_some() {
+            let _ = gui.kill();
+            let out = gui.wait_with_output().unwrap();
+            panic!(
+                "the spoken condition never started; log {:?}\n{}",
+                log_records(&log),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    mic.play(&Path::new(ROOT).join(CLIP));
+    let out = gui.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "tamer-lab gui failed: {stderr}");
+
+    let records = log_records(&log);
+    let heard: Vec<(String, f64, f64)> = records
+        .iter()
+        .filter(|r| r["event"] == "utterance_scored")
+        .map(|r| {
+            (
+                r["transcript"].as_str().unwrap().to_string(),
+                r["score"].as_f64().unwrap(),
+                r["onset"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    assert_heard_the_clip(&heard);
+    let spoken_feedback = records
+        .iter()
+        .filter(|r| r["event"] == "feedback" && r["source"] == "speech")
+        .count();
+    // "go left" carries no verdict in the nlp condition's sense but still scores; every
+    // scored utterance in a spoken condition becomes feedback.
+    assert_eq!(
+        spoken_feedback,
+        heard.len(),
+        "each utterance reached the learner"
+    );
+    let started = &records[0];
+    let device = started["provenance"]["audio"]["device"]
+        .as_str()
+        .unwrap_or("");
+    assert!(
+        !device.is_empty() && !device.contains("replayed"),
+        "the session names the live capture device: {started}"
+    );
+    assert!(shot.is_file(), "the window saved its screenshot: {stderr}");
+}
