@@ -4,8 +4,8 @@
 //!
 //! - `tamer-lab listen --json` must print each of the clip's five utterances, with its words
 //!   and the sign of its verdict, and onsets spaced as the clip spaces them.
-//! - `tamer-lab gui` under Xvfb, in a spoken condition, must log those utterances as scored
-//!   feedback, and name the capture device in the session's provenance.
+//! - `tamer-lab gui --microphone alsa:pulse` under Xvfb, in a spoken condition, must log those
+//!   utterances as scored feedback, and name the picked device in the session's provenance.
 //!
 //! Each test starts its own PulseAudio daemon (no default script, so suspend-on-idle is never
 //! loaded and the sink's monitor keeps delivering samples) on a socket in a temporary folder,
@@ -23,6 +23,8 @@ use serde_json::Value;
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 /// The null sink's name; its monitor source is the virtual microphone.
 const SINK: &str = "tamer_test_mic";
+/// ALSA's PulseAudio plugin as a device id (`tamer-lab listen --list-microphones`).
+const PULSE_DEVICE: &str = "alsa:pulse";
 /// Five phrases, 1.5 s apart (assets/audio/fixtures.json describes each segment).
 const CLIP: &str = "assets/audio/multi_utterance.wav";
 
@@ -200,6 +202,25 @@ fn lines(pipe: impl std::io::Read + Send + 'static) -> mpsc::Receiver<String> {
 #[test]
 fn listen_hears_clips_played_into_a_virtual_microphone() {
     let mic = VirtualMicrophone::start();
+    // The sound server's device is listed, and the default input goes through it.
+    let listed = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(["listen", "--list-microphones"])
+        .env("PULSE_SERVER", mic.server())
+        .output()
+        .unwrap();
+    let listed = String::from_utf8_lossy(&listed.stdout);
+    assert!(
+        listed
+            .lines()
+            .any(|l| l.starts_with(&format!("{PULSE_DEVICE}\t"))),
+        "{listed}"
+    );
+    assert!(
+        listed
+            .lines()
+            .any(|l| l.ends_with("(default)") && l.contains("PulseAudio")),
+        "{listed}"
+    );
     let mut listen = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
         .args(["listen", "--json"])
         .env("PULSE_SERVER", mic.server())
@@ -286,6 +307,7 @@ fn gui_spoken_condition_scores_speech_from_a_virtual_microphone() {
         .args(["-a", "-s", "-screen 0 1600x900x24"])
         .arg(env!("CARGO_BIN_EXE_tamer-lab"))
         .args(["gui", "--participant", "P01", "--auto-advance"])
+        .args(["--microphone", PULSE_DEVICE])
         .args(["--run-seconds", "50"])
         .arg("--protocol")
         .arg(&protocol)
@@ -294,6 +316,7 @@ fn gui_spoken_condition_scores_speech_from_a_virtual_microphone() {
         .arg("--screenshot")
         .arg(&shot)
         .env("PULSE_SERVER", mic.server())
+        .env("TAMER_LAB_CONFIG_DIR", dir.path().join("config"))
         .current_dir(ROOT)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -349,9 +372,9 @@ fn gui_spoken_condition_scores_speech_from_a_virtual_microphone() {
     let device = started["provenance"]["audio"]["device"]
         .as_str()
         .unwrap_or("");
-    assert!(
-        !device.is_empty() && !device.contains("replayed"),
-        "the session names the live capture device: {started}"
+    assert_eq!(
+        device, "PulseAudio Sound Server",
+        "the session names the picked capture device: {started}"
     );
     assert!(shot.is_file(), "the window saved its screenshot: {stderr}");
 }

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use tamer_gui::{WindowOptions, run_window, window::training_only_protocol};
+use tamer_gui::{MachineSettings, WindowOptions, run_window, window::training_only_protocol};
 use tamer_models::ModelsDir;
 
 #[derive(Debug, Args)]
@@ -23,6 +23,10 @@ pub struct GuiArgs {
     /// Do not open the microphone (keyboard feedback only).
     #[arg(long)]
     no_microphone: bool,
+    /// Capture from this input device (an id from `tamer-lab listen --list-microphones`)
+    /// instead of the one last picked on the start screen.
+    #[arg(long, value_name = "ID", conflicts_with = "no_microphone")]
+    microphone: Option<String>,
     /// Do not load the speech models.
     #[arg(long)]
     no_speech: bool,
@@ -81,6 +85,7 @@ impl Default for GuiArgs {
             models_dir: None,
             test_recording: PathBuf::from("assets/audio/good_job.wav"),
             no_microphone: false,
+            microphone: None,
             no_speech: false,
             participant: None,
             resume: false,
@@ -124,6 +129,15 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
             protocol.display()
         );
     }
+    // The benchmark neither opens a microphone nor touches the machine's settings.
+    let settings = args
+        .bench_frames
+        .is_none()
+        .then(MachineSettings::default_path);
+    let microphone_device = args.microphone.clone().or_else(|| {
+        let saved = settings.as_deref().map(MachineSettings::load)?;
+        saved.ok()?.microphone
+    });
     let report = run_window(WindowOptions {
         protocol_dir,
         protocol: Some(protocol),
@@ -132,6 +146,8 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
         build: super::build(),
         test_recording: args.test_recording.is_file().then_some(args.test_recording),
         microphone: !args.no_microphone && args.bench_frames.is_none(),
+        microphone_device,
+        settings,
         speech: !args.no_speech && args.bench_frames.is_none(),
         auto_start: participant.map(|p| (p, args.resume)),
         auto_advance,

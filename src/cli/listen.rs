@@ -18,11 +18,29 @@ pub struct ListenArgs {
     /// One JSON object per feedback event instead of text.
     #[arg(long)]
     json: bool,
+    /// Capture from this input device (an id from --list-microphones) instead of the
+    /// system's default.
+    #[arg(long, value_name = "ID")]
+    microphone: Option<String>,
+    /// Print the input devices (id, then name) and exit.
+    #[arg(long)]
+    list_microphones: bool,
     #[command(flatten)]
     whisper: WhisperArgs,
 }
 
 pub fn run(args: ListenArgs) -> anyhow::Result<()> {
+    if args.list_microphones {
+        let devices = tamer_audio::input_devices()?;
+        if devices.is_empty() {
+            anyhow::bail!("the audio system lists no input device: connect a microphone");
+        }
+        for device in devices {
+            let default = if device.is_default { " (default)" } else { "" };
+            println!("{}\t{}{default}", device.id, device.name);
+        }
+        return Ok(());
+    }
     let models = ModelsDir::resolve(args.whisper.models_dir.clone());
     let mut pipeline = SpeechPipeline::installed(&models, args.whisper.config())?;
     let mode = SegmentMode::default();
@@ -35,7 +53,7 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    let microphone = Microphone::open(MicConfig::default())?;
+    let microphone = Microphone::open(MicConfig::default().on_device(args.microphone.clone()))?;
     eprintln!(
         "listening on '{}' ({} Hz, {} channel(s)); speak, Ctrl-C to stop",
         microphone.device_name(),

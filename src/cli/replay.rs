@@ -52,6 +52,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         build: super::build(),
         test_recording: None,
         microphone: false,
+        microphone_device: None,
+        settings: None,
         speech: false,
         auto_start: None,
         auto_advance: false,

@@ -7,10 +7,11 @@ use std::path::PathBuf;
 /// Every variant's message names the file or device and the fix, so a caller can show it as is.
 #[derive(Debug, thiserror::Error)]
 pub enum AudioError {
-    /// There is no usable microphone: no input device, or the default one cannot be opened.
+    /// There is no usable microphone: no input device, or the chosen one cannot be opened.
     #[error(
-        "no microphone: {reason}. Connect a microphone and check that it is the system's default \
-         input (on Linux `arecord -l` lists capture devices), or replay a recorded WAV file instead"
+        "no microphone: {reason}. Connect a microphone and choose it (the start screen's picker; \
+         `tamer-lab listen --list-microphones` lists the input devices), or replay a recorded WAV \
+         file instead"
     )]
     NoInputDevice {
         /// What the audio backend said.

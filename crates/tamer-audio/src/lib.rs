@@ -2,7 +2,8 @@
 //! times on the caller's clock out.
 //!
 //! ## The path
-//! Live: [`Microphone::open`] (cpal's default input device, its own capture thread) ->
+//! Live: [`Microphone::open`] (cpal's default input device or one of [`input_devices`], its
+//! own capture thread) ->
 //! [`CapturePipeline`] (mix to mono, resample to 16 kHz with rubato, [`Level`] meter, and a
 //! [`SegmentMode`]: the [`VoiceActivityDetector`] or [`PushToTalk`]) -> [`CaptureEvent`]s over a
 //! channel. Recorded: [`replay_wav`] runs a WAV file through the same pipeline in virtual time,
@@ -42,7 +43,7 @@ mod wav;
 pub use crossbeam_channel;
 pub use error::AudioError;
 pub use level::Level;
-pub use mic::{Clock, MicConfig, Microphone, SILENT_DEVICE_TIMEOUT};
+pub use mic::{Clock, InputDevice, MicConfig, Microphone, SILENT_DEVICE_TIMEOUT, input_devices};
 pub use pipeline::{CaptureEvent, CapturePipeline, LEVEL_INTERVAL_S, SegmentMode};
 pub use ptt::{HISTORY_S, PushToTalk, PushToTalkConfig};
 pub use replay::{Replay, replay_wav};

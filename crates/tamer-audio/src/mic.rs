@@ -1,4 +1,5 @@
-//! Live capture from the default input device (cpal), on a thread of its own.
+//! Live capture from an input device (cpal's default, or one the experimenter picked from
+//! [`input_devices`]), on a thread of its own.
 //!
 //! The sound card's callback only converts samples to f32 and hands them over a bounded channel
 //! without waiting (if the channel is ever full, the lost samples are counted and replaced by
@@ -35,17 +36,93 @@ pub struct MicConfig {
     pub mode: SegmentMode,
     /// The clock the event times are on.
     pub clock: Clock,
+    /// The device to open, by its [`InputDevice::id`]; `None` opens the system's default.
+    pub device: Option<String>,
 }
 
 impl MicConfig {
-    /// A microphone cutting by `mode`, with times from `clock`.
+    /// The default microphone cutting by `mode`, with times from `clock`.
     pub fn new(mode: SegmentMode, clock: Clock) -> Self {
-        Self { mode, clock }
+        Self {
+            mode,
+            clock,
+            device: None,
+        }
+    }
+
+    /// The same, on the device with this [`InputDevice::id`] (`None`: the default).
+    pub fn on_device(self, device: Option<String>) -> Self {
+        Self { device, ..self }
     }
 }
 
+/// An input device the audio system lists, for a microphone picker.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct InputDevice {
+    /// cpal's persistent id (`host:device`, e.g. `alsa:pulse`): what a picker remembers and
+    /// [`MicConfig::on_device`] takes.
+    pub id: String,
+    /// The name to show.
+    pub name: String,
+    /// Whether it is the system's default input.
+    pub is_default: bool,
+}
+
+/// The input devices of the default audio host, the default first.
+///
+/// Fails with [`AudioError::NoInputDevice`] when the host cannot list devices at all; an
+/// empty list means there is no microphone.
+pub fn input_devices() -> Result<Vec<InputDevice>, AudioError> {
+    let host = cpal::default_host();
+    let default = host.default_input_device().and_then(|d| d.id().ok());
+    let mut devices: Vec<InputDevice> = host
+        .input_devices()
+        .map_err(|e| no_device(format!("listing input devices: {e}")))?
+        .filter_map(|device| {
+            let id = device.id().ok()?;
+            Some(InputDevice {
+                is_default: default.as_ref() == Some(&id),
+                id: id.to_string(),
+                name: device.to_string(),
+            })
+        })
+        .collect();
+    devices.sort_by_key(|d| !d.is_default);
+    Ok(devices)
+}
+
+/// The device `wanted` names (an [`InputDevice::id`]), or the default input device.
+fn find_device(wanted: Option<&str>) -> Result<cpal::Device, AudioError> {
+    let host = cpal::default_host();
+    let Some(wanted) = wanted else {
+        return host
+            .default_input_device()
+            .ok_or_else(|| no_device("the audio system lists no input device"));
+    };
+    let found = wanted
+        .parse::<cpal::DeviceId>()
+        .ok()
+        .and_then(|id| host.device_by_id(&id))
+        .filter(|d| d.supports_input());
+    found.ok_or_else(|| {
+        let listed: Vec<String> = input_devices()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|d| d.id)
+            .collect();
+        no_device(format!(
+            "no input device '{wanted}' (the audio system lists: {})",
+            if listed.is_empty() {
+                "none".to_string()
+            } else {
+                listed.join(", ")
+            }
+        ))
+    })
+}
+
 impl Default for MicConfig {
-    /// The detector with default settings; times are seconds since this call.
+    /// The default device and detector settings; times are seconds since this call.
     fn default() -> Self {
         let t0 = Instant::now();
         Self::new(
@@ -85,7 +162,8 @@ struct Opened {
 }
 
 impl Microphone {
-    /// Opens the default input device and starts capturing.
+    /// Opens the configured input device (the default unless [`MicConfig::device`] names
+    /// one) and starts capturing.
     ///
     /// Fails with [`AudioError::NoInputDevice`] when there is no microphone (or the default one
     /// cannot be opened) and [`AudioError::UnsupportedInputFormat`] for exotic sample formats.
@@ -180,9 +258,7 @@ fn capture_thread(
     let (chunk_tx, chunks) = bounded::<Chunk>(256);
     let (fail_tx, failures) = bounded::<cpal::Error>(4);
     let started = (|| {
-        let device = cpal::default_host()
-            .default_input_device()
-            .ok_or_else(|| no_device("the audio system lists no input device"))?;
+        let device = find_device(config.device.as_deref())?;
         let name = device.to_string();
         let supported = device
             .default_input_config()

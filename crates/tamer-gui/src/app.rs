@@ -46,6 +46,8 @@ pub struct AppConfig {
     pub models: ModelsDir,
     /// A WAV file the device check can play into the speech path without a microphone.
     pub test_recording: Option<PathBuf>,
+    /// Where the start screen remembers the picked microphone (`None`: not remembered).
+    pub settings: Option<PathBuf>,
     /// The render pass the scene is painted into.
     pub target: SceneTarget,
 }
@@ -62,6 +64,7 @@ impl GuiApp {
                 config.data_dir,
                 config.models,
                 config.test_recording,
+                config.settings,
             ),
             form: Form::default(),
             training: TrainingScreen::new(config.target),

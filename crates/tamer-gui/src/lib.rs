@@ -6,6 +6,7 @@
 //! - [`screens`]: one file per screen (start, consent and text, questionnaire, training,
 //!   the experimenter's bar and dashboard, the replay viewer), each a `ui` function.
 //! - [`recording`]: a session log opened read-only, and the scene at any time in it.
+//! - [`settings`]: what the window remembers on this machine (the picked microphone).
 //! - [`stats`]: the dashboard's figures, folded from the session log.
 //! - [`scene`]: MountainCar's hill and car and the reach arm in 3D, drawn with wgpu through
 //!   an egui-wgpu paint callback.
@@ -15,6 +16,7 @@ pub mod app;
 pub mod recording;
 pub mod scene;
 pub mod screens;
+pub mod settings;
 pub mod stats;
 pub mod view;
 pub mod window;
@@ -22,6 +24,7 @@ pub mod worker;
 
 pub use app::{AppConfig, GuiApp};
 
+pub use settings::MachineSettings;
 pub use tamer_study::error_text;
 pub use window::{BenchReport, GpuError, ReplayOptions, WindowOptions, run_window};
 pub use worker::{

@@ -55,6 +55,10 @@ pub struct WindowOptions {
     pub test_recording: Option<PathBuf>,
     /// Open the microphone.
     pub microphone: bool,
+    /// The input device to open ([`tamer_audio::InputDevice::id`]; `None`: the default).
+    pub microphone_device: Option<String>,
+    /// Where the start screen remembers a picked microphone (`None`: not remembered).
+    pub settings: Option<PathBuf>,
     /// Load the speech models.
     pub speech: bool,
     /// Start (false) or resume (true) this participant's session at once (demos,
@@ -357,6 +361,7 @@ impl Runner {
             models: o.models.clone(),
             build: o.build.clone(),
             microphone: o.microphone,
+            microphone_device: o.microphone_device.clone(),
             speech: o.speech,
             transcriber,
             repaint: Some(ctx.clone()),
@@ -368,6 +373,7 @@ impl Runner {
                 data_dir: o.data_dir.clone(),
                 models: o.models.clone(),
                 test_recording: o.test_recording.clone(),
+                settings: o.settings.clone(),
                 target,
             },
             worker,

@@ -16,7 +16,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 use tamer_audio::{
-    CaptureEvent, MicConfig, Microphone, SegmentMode, Utterance, VadConfig, VadEvent,
+    CaptureEvent, InputDevice, MicConfig, Microphone, SegmentMode, Utterance, VadConfig, VadEvent,
 };
 use tamer_learner::Condition;
 use tamer_models::ModelsDir;
@@ -60,8 +60,11 @@ pub struct WorkerConfig {
     pub models: ModelsDir,
     /// The program, for the provenance each session log records.
     pub build: Build,
-    /// Open the default microphone (off in headless tests: there is no sound card).
+    /// Open the microphone (off in headless tests: there is no sound card).
     pub microphone: bool,
+    /// The input device to open, by [`tamer_audio::InputDevice::id`]; `None`: the system's
+    /// default. [`Command::ChooseMicrophone`] changes it between sessions.
+    pub microphone_device: Option<String>,
     /// Load the speech pipeline (Whisper and the sentiment model) on the speech thread.
     pub speech: bool,
     /// Whisper's settings for the speech thread.
@@ -98,6 +101,9 @@ pub enum Command {
     /// check without a microphone, and tests): it goes through the same meter, voice
     /// detector, transcriber and scorer as live speech.
     PlayRecording(PathBuf),
+    /// Capture from this input device from now on (`None`: the system's default). Refused
+    /// while a session runs, so one session's speech comes from one device.
+    ChooseMicrophone(Option<String>),
     /// Close the session (after it ended) and go back to the start screen.
     CloseSession,
     /// Step the engine to the clock's time and publish (a virtual clock moved).
@@ -190,6 +196,11 @@ pub struct Published {
     pub stats: Arc<SessionStats>,
     /// The microphone.
     pub mic: MicState,
+    /// The input devices the audio system listed when the worker started (empty without a
+    /// microphone), for the start screen's picker.
+    pub input_devices: Vec<InputDevice>,
+    /// The picked device's id (`None`: the system's default).
+    pub microphone_device: Option<String>,
     /// The last meter reading, 0..1 (see [`tamer_audio::Level::meter_fraction`]).
     pub level: f32,
     /// Whether push-to-talk is held.
@@ -217,6 +228,8 @@ impl Published {
             notice: None,
             stats: Arc::default(),
             mic: MicState::Off,
+            input_devices: Vec::new(),
+            microphone_device: None,
             level: 0.0,
             talking: false,
             speech: if speech {
@@ -387,7 +400,11 @@ const WAKE: Duration = Duration::from_millis(20);
 
 impl State {
     fn new(config: WorkerConfig, board: Board) -> Self {
-        let published = board.0.lock().expect("board lock").as_ref().clone();
+        let mut published = board.0.lock().expect("board lock").as_ref().clone();
+        published.microphone_device = config.microphone_device.clone();
+        if config.microphone {
+            published.input_devices = tamer_audio::input_devices().unwrap_or_default();
+        }
         let (speech_jobs, speech_results) = if config.speech {
             let (job_tx, job_rx) = unbounded::<Utterance>();
             let (res_tx, res_rx) = unbounded();
@@ -424,7 +441,9 @@ impl State {
         self.mic = None;
         let segment = mode.segment_mode();
         let clock = self.config.clock.clone();
-        match Microphone::open(MicConfig::new(segment, Arc::new(move || clock.now()))) {
+        let config = MicConfig::new(segment, Arc::new(move || clock.now()))
+            .on_device(self.config.microphone_device.clone());
+        match Microphone::open(config) {
             Ok(mic) => {
                 self.published.mic = MicState::Live {
                     device: mic.device_name().to_owned(),
@@ -495,6 +514,7 @@ impl State {
                     Err(e) => self.published.error = Some(crate::error_text(&e)),
                 }
             }
+            Command::ChooseMicrophone(device) => self.choose_microphone(device),
             Command::CloseSession => {
                 self.running = None;
                 self.published.session = None;
@@ -506,6 +526,21 @@ impl State {
             }
             Command::Tick => {}
         }
+    }
+
+    fn choose_microphone(&mut self, device: Option<String>) {
+        if self.running.is_some() {
+            self.published.error =
+                Some("the microphone can only be changed between sessions".into());
+            return;
+        }
+        self.config.microphone_device = device.clone();
+        self.published.microphone_device = device;
+        let mode = self
+            .mic_mode
+            .take()
+            .unwrap_or(MicrophoneMode::VoiceActivity);
+        self.open_mic(mode);
     }
 
     fn start(&mut self, request: &StartRequest) {

@@ -1,7 +1,9 @@
 //! The start screen, for the experimenter: protocol, participant, condition order, the
-//! device check (microphone, speech, models) and the start and resume buttons.
+//! device check (the microphone picker and meter, speech, models) and the start and resume
+//! buttons.
 
 use super::{keys_grid, mic_line};
+use crate::settings::MachineSettings;
 use crate::worker::{Command, Published, SpeechState, StartRequest};
 use egui::{Color32, Ui};
 use std::path::{Path, PathBuf};
@@ -62,16 +64,22 @@ pub struct StartScreen {
     models: ModelsDir,
     missing_models: Vec<PathBuf>,
     test_recording: Option<PathBuf>,
+    /// Where a microphone pick is remembered (`None`: not remembered).
+    settings: Option<PathBuf>,
+    /// Why the settings could not be read or saved, shown under the device check.
+    settings_error: Option<String>,
 }
 
 impl StartScreen {
-    /// The screen on `protocol_dir`'s protocols, `protocol` selected, the first free id typed.
+    /// The screen on `protocol_dir`'s protocols, `protocol` selected, the first free id typed;
+    /// microphone picks are saved to `settings` (see [`crate::settings`]).
     pub fn new(
         protocol_dir: &Path,
         protocol: Option<&Path>,
         data_dir: PathBuf,
         models: ModelsDir,
         test_recording: Option<PathBuf>,
+        settings: Option<PathBuf>,
     ) -> Self {
         let protocols = find_protocols(protocol_dir);
         let wanted = protocol.and_then(|p| std::fs::canonicalize(p).ok());
@@ -87,6 +95,10 @@ impl StartScreen {
             missing_models: missing_models(&models),
             models,
             test_recording,
+            settings_error: settings
+                .as_deref()
+                .and_then(|p| MachineSettings::load(p).err()),
+            settings,
         };
         screen.participant = screen.next_free_participant();
         screen
@@ -251,10 +263,55 @@ impl StartScreen {
         .inner
     }
 
+    /// The input devices the worker listed, the picked one selected; a new pick is saved to
+    /// the machine's settings and returned for the worker to reopen the microphone.
+    fn microphone_picker(
+        &mut self,
+        ui: &mut Ui,
+        last: &Published,
+        label: egui::Id,
+    ) -> Option<Command> {
+        if last.input_devices.is_empty() {
+            return None;
+        }
+        let name_of = |id: &Option<String>| match id {
+            None => "System default".to_owned(),
+            Some(id) => last
+                .input_devices
+                .iter()
+                .find(|d| &d.id == id)
+                .map_or_else(|| format!("{id} (not connected)"), |d| d.name.clone()),
+        };
+        let mut picked = last.microphone_device.clone();
+        egui::ComboBox::from_id_salt("microphone")
+            .width(ui.available_width())
+            .selected_text(name_of(&picked))
+            .show_ui(ui, |ui| {
+                ui.selectable_value(&mut picked, None, name_of(&None));
+                for device in &last.input_devices {
+                    ui.selectable_value(&mut picked, Some(device.id.clone()), &device.name)
+                        .on_hover_text(&device.id);
+                }
+            })
+            .response
+            .labelled_by(label);
+        if picked == last.microphone_device {
+            return None;
+        }
+        if let Some(path) = &self.settings {
+            let settings = MachineSettings {
+                microphone: picked.clone(),
+            };
+            self.settings_error = settings.save(path).err();
+        }
+        Some(Command::ChooseMicrophone(picked))
+    }
+
     fn device_check(&mut self, ui: &mut Ui, last: &Published) -> Option<Command> {
         ui.group(|ui| {
             let mut out = None;
-            ui.strong("Microphone");
+            let mic_label = ui.strong("Microphone");
+            out = out.or(self.microphone_picker(ui, last, mic_label.id));
             mic_line(ui, last);
             ui.add_space(6.0);
             ui.strong("Speech");
@@ -274,6 +331,9 @@ impl StartScreen {
                 }
             }
             heard_line(ui, last);
+            if let Some(e) = &self.settings_error {
+                ui.colored_label(Color32::from_rgb(200, 120, 0), e);
+            }
             ui.add_space(6.0);
             ui.strong("Models");
             ui.label(format!("Folder: {}", self.models.root().display()));
