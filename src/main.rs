@@ -21,6 +21,10 @@ fn main() -> std::process::ExitCode {
     }
     // SAFETY: still no other thread.
     unsafe { tamer_learner::prepare_process_for_small_networks(args.matmul_threads()) };
+    // Diagnostics (ours, wgpu's, winit's, whisper.cpp's) go to each session's tamer-lab.log.
+    if let Err(problem) = tamer_logging::init() {
+        eprintln!("warning: {problem}");
+    }
     match cli::run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {

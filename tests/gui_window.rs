@@ -45,6 +45,16 @@ fn demo_session_draws_the_hill_and_the_car_under_xvfb() {
         String::from_utf8_lossy(&output.stdout),
         String::from_utf8_lossy(&output.stderr)
     );
+    // The graphics stack's messages (which adapter drew the window) are in the session's
+    // diagnostics file, not lost.
+    let diagnostics = dir.path().join("data/demo/P01/tamer-lab.log");
+    let diagnostics = std::fs::read_to_string(&diagnostics).expect("the diagnostics file");
+    assert!(
+        diagnostics
+            .lines()
+            .any(|l| l.contains("egui_wgpu") && l.contains("adapter")),
+        "wgpu's adapter report: {diagnostics}"
+    );
     let img = image::open(&shot).expect("screenshot written").to_rgba8();
     assert_eq!((img.width(), img.height()), (1280, 720), "window size");
 

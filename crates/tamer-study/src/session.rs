@@ -230,6 +230,9 @@ pub struct Session {
     time_offset: f64,
     /// The participant's reaction delay from practice ([`Event::ReactionDelayFitted`]).
     reaction_delay: Option<f64>,
+    /// Sends the program's diagnostics to the session folder's `tamer-lab.log` while the
+    /// session lives (`None` if that file cannot be opened: diagnostics never stop a study).
+    _diagnostics: Option<tamer_logging::SessionLogGuard>,
 }
 
 /// A training block's learner state recovered from the log (see [`Event::LearnerRestored`]).
@@ -585,7 +588,23 @@ impl Session {
         log: SessionLog,
         time_offset: f64,
     ) -> Self {
+        let folder = log.path().parent().unwrap_or(Path::new("."));
+        let diagnostics = tamer_logging::attach_session_log(folder)
+            .inspect_err(|e| {
+                eprintln!(
+                    "warning: no diagnostics file in {} ({e}); the session log is unaffected",
+                    folder.display()
+                );
+            })
+            .ok();
+        tracing::info!(
+            protocol = %protocol.id,
+            participant,
+            log = %log.path().display(),
+            "session opened"
+        );
         Self {
+            _diagnostics: diagnostics,
             stages: stages(&protocol, &order),
             protocol,
             participant: participant.to_owned(),
@@ -696,6 +715,7 @@ impl Session {
         let Some(stage) = self.stages.get(index).cloned() else {
             return self.end(now, Outcome::Finished);
         };
+        tracing::info!(stage = index, name = %stage.name(), time = now, "stage started");
         self.log(
             now,
             Event::StageStarted {
@@ -766,6 +786,7 @@ impl Session {
     fn end(&mut self, now: f64, outcome: Outcome) -> Result<(), StudyError> {
         self.training = None;
         self.ended = Some(outcome);
+        tracing::info!(?outcome, time = now, "session ended");
         let event = match outcome {
             Outcome::Finished => Event::SessionFinished,
             Outcome::ConsentDeclined => Event::ConsentDeclined,
