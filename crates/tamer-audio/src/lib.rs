@@ -51,3 +51,9 @@ pub use wav::{Audio16k, load_wav};
 
 /// The sample rate of everything after resampling, and of the committed fixtures (Whisper's).
 pub const SAMPLE_RATE: u32 = 16_000;
+
+/// The input sample rates audio is accepted at, from a WAV file or a microphone: telephone
+/// quality and below up to the fastest studio rates. The resampler's filter grows with the
+/// input rate's ratio to 16 kHz, so a corrupt header's rate of, say, 2 GHz would otherwise
+/// ask for gigabytes of memory.
+pub const INPUT_RATES: std::ops::RangeInclusive<u32> = 1_000..=768_000;

@@ -8,7 +8,7 @@
 use audioadapter_buffers::direct::InterleavedSlice;
 use rubato::{Fft, FixedSync, Indexing, Resampler};
 
-use crate::{AudioError, SAMPLE_RATE};
+use crate::{AudioError, INPUT_RATES, SAMPLE_RATE};
 
 /// Input frames handed to rubato per call: about 21 ms at 48 kHz, short enough for live use.
 const CHUNK: usize = 1024;
@@ -40,6 +40,13 @@ impl StreamResampler {
         };
         if input_rate == 0 {
             return Err(error("the sample rate is zero".into()));
+        }
+        if !INPUT_RATES.contains(&input_rate) {
+            return Err(error(format!(
+                "supported input rates are {} to {} Hz",
+                INPUT_RATES.start(),
+                INPUT_RATES.end()
+            )));
         }
         let fft = Fft::<f32>::new(
             input_rate as usize,
@@ -194,5 +201,20 @@ mod tests {
             StreamResampler::new(0),
             Err(AudioError::Resample { rate: 0, .. })
         ));
+    }
+
+    /// A rate far from 16 kHz would size the filter by its ratio (2 GHz: gigabytes); such
+    /// rates are refused before rubato allocates anything.
+    #[test]
+    fn rates_beyond_the_supported_range_are_errors() {
+        for rate in [999, 768_001, u32::MAX / 2, u32::MAX] {
+            assert!(
+                matches!(StreamResampler::new(rate), Err(AudioError::Resample { rate: r, .. }) if r == rate),
+                "{rate}"
+            );
+        }
+        for rate in [1_000, 8_000, 768_000] {
+            assert!(StreamResampler::new(rate).is_ok(), "{rate}");
+        }
     }
 }

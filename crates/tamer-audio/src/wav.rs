@@ -5,7 +5,7 @@ use std::path::Path;
 use hound::{SampleFormat, WavReader};
 
 use crate::resample::StreamResampler;
-use crate::{AudioError, SAMPLE_RATE};
+use crate::{AudioError, INPUT_RATES, SAMPLE_RATE};
 
 /// Mono audio at 16 kHz, the rate Whisper and the detector work at.
 #[derive(Clone, Debug, PartialEq)]
@@ -32,7 +32,8 @@ pub(crate) struct RawWav {
     pub(crate) channels: u16,
 }
 
-/// Reads `path` (8/16/24/32-bit integer or 32-bit float PCM, any rate and channel count), mixes it
+/// Reads `path` (8/16/24/32-bit integer or 32-bit float PCM, any rate in [`INPUT_RATES`] and
+/// any channel count), mixes it
 /// to mono and resamples it to 16 kHz with the same streaming resampler the microphone uses.
 ///
 /// Errors name the file: [`AudioError::Open`] (missing, unreadable), [`AudioError::InvalidWav`]
@@ -68,6 +69,14 @@ pub(crate) fn read_wav(path: &Path) -> Result<RawWav, AudioError> {
     let spec = reader.spec();
     if spec.sample_rate == 0 {
         return Err(invalid("the header gives a sample rate of 0 Hz".into()));
+    }
+    if !INPUT_RATES.contains(&spec.sample_rate) {
+        return Err(invalid(format!(
+            "the header gives a sample rate of {} Hz; supported are {} to {} Hz",
+            spec.sample_rate,
+            INPUT_RATES.start(),
+            INPUT_RATES.end()
+        )));
     }
     let samples: Result<Vec<f32>, hound::Error> = match (spec.sample_format, spec.bits_per_sample) {
         (SampleFormat::Float, 32) => reader.into_samples::<f32>().collect(),

@@ -175,3 +175,47 @@ fn truncated_wav_is_an_error_naming_the_file() {
         assert!(message(&err).contains(name), "{err}");
     }
 }
+
+/// Found by `tests/fuzz_wav.rs`: a header whose sample rate is 2 147 483 647 Hz (its byte rate
+/// made consistent) sized the resampler's filter by the rate and asked for 8.6 GB, aborting
+/// the process. A rate outside the supported range is refused by name before any sample is
+/// read, by both readers.
+#[test]
+fn an_absurd_sample_rate_in_the_header_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad_rate.wav");
+    write_wav(
+        &path,
+        16_000,
+        16,
+        SampleFormat::Int,
+        &[sine(16_000, 1_600, 300.0)],
+    );
+    let mut bytes = std::fs::read(&path).unwrap();
+    for (rate, ok) in [
+        (u32::MAX / 2, false),
+        (768_001, false),
+        (999, false),
+        (768_000, true),
+    ] {
+        bytes[24..28].copy_from_slice(&rate.to_le_bytes());
+        bytes[28..32].copy_from_slice(&(rate * 2).to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        match load_wav(&path) {
+            Ok(audio) => assert!(ok && audio.source_rate == rate, "{rate}"),
+            Err(err) => {
+                assert!(!ok, "{rate}: {err}");
+                assert!(matches!(err, AudioError::InvalidWav { .. }), "{err:?}");
+                let text = message(&err);
+                assert!(
+                    text.contains("bad_rate.wav") && text.contains(&format!("{rate} Hz")),
+                    "{text}"
+                );
+                let err = replay_wav(&path, 0.0, &SegmentMode::default())
+                    .err()
+                    .unwrap();
+                assert!(message(&err).contains("bad_rate.wav"), "{err}");
+            }
+        }
+    }
+}
