@@ -609,6 +609,19 @@ impl SessionLog {
         // Locked before reading, so no other writer can append after what we read.
         let lock = lock_log(path)?;
         let contents = read_log(path)?;
+        // Checked before anything is changed: a damaged last `seq` of u64::MAX has no next
+        // number, and wrapping round to 0 would repeat the numbers already in the log.
+        let next_seq = match contents.records.last() {
+            None => 0,
+            Some(last) => last
+                .seq
+                .checked_add(1)
+                .ok_or_else(|| StudyError::CorruptLog {
+                    path: path.to_owned(),
+                    line: contents.records.len(),
+                    message: format!("seq {} leaves no number for the next event", last.seq),
+                })?,
+        };
         let torn = contents.torn_tail.as_ref().map(Vec::len);
         set_torn_tail_aside(path, &contents)?;
         let mut file = OpenOptions::new()
@@ -629,7 +642,6 @@ impl SessionLog {
                     .map_err(io)?;
             }
         }
-        let next_seq = contents.records.last().map_or(0, |r| r.seq + 1);
         Ok((
             Self {
                 path: path.to_owned(),
@@ -937,6 +949,33 @@ mod tests {
         let second = path.with_file_name(format!("session.torn-{valid}-2.txt"));
         assert_eq!(std::fs::read(&second).unwrap(), tail);
         assert_eq!(std::fs::metadata(&path).unwrap().len(), valid);
+    }
+
+    /// Found by `tests/fuzz_log.rs`: a last record whose `seq` is u64::MAX made resume
+    /// overflow (a panic in a debug build; in a release build the next event was numbered 0,
+    /// repeating the log's numbers). It is refused as a corrupt line, the log left as it was.
+    #[test]
+    fn a_last_seq_with_no_next_number_is_refused_on_resume() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        let text = format!(
+            "{{\"seq\":0,\"time\":0.0,\"event\":\"key\",\"key\":\"ArrowUp\"}}\n\
+             {{\"seq\":{},\"time\":1.0,\"event\":\"key\",\"key\":\"ArrowUp\"}}\n",
+            u64::MAX
+        );
+        std::fs::write(&path, &text).unwrap();
+        match SessionLog::resume(&path) {
+            Err(e @ StudyError::CorruptLog { line: 2, .. }) => {
+                let message = e.to_string();
+                assert!(
+                    message.contains("demo/P01/session.jsonl") && message.contains("line 2"),
+                    "{message}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
     }
 
     #[test]
