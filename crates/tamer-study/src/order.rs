@@ -33,7 +33,10 @@ pub enum OrderPolicy {
     },
     /// Williams' balanced Latin square over the `conditions` list: participant `k` (1-based)
     /// gets row `(k - 1) mod rows` (rows = n for an even number of conditions, 2n for odd).
-    LatinSquare,
+    /// A struct variant without fields, not a unit one: serde ignores the other fields of
+    /// an internally tagged unit variant, so `deny_unknown_fields` would not refuse a
+    /// misspelt setting beside `"policy": "latin-square"`.
+    LatinSquare {},
 }
 
 impl OrderPolicy {
@@ -77,7 +80,7 @@ impl OrderPolicy {
                 order.shuffle(&mut rng);
                 order
             }
-            OrderPolicy::LatinSquare => {
+            OrderPolicy::LatinSquare {} => {
                 let rows = williams_square(conditions.len());
                 let row = &rows[(participant.saturating_sub(1) as usize) % rows.len()];
                 row.iter().map(|&i| conditions[i]).collect()

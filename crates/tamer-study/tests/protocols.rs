@@ -235,6 +235,22 @@ fn unknown_field_names_the_path_and_the_allowed_fields() {
     );
 }
 
+/// Found by `tests/fuzz_protocol.rs`: beside `"policy": "latin-square"` (a unit variant of
+/// the internally tagged order policy) serde ignored any other field, so a misspelt order
+/// setting was accepted silently. Every policy refuses a field it does not have.
+#[test]
+fn an_unknown_order_field_is_refused_for_every_policy() {
+    for policy in ["latin-square", "seeded-random", "fixed"] {
+        let (_, msg) = broken(|v| {
+            v["order"] = serde_json::json!({"policy": policy, "seeed": 3});
+        });
+        assert!(
+            msg.contains("order") && msg.contains("seeed"),
+            "{policy}: {msg}"
+        );
+    }
+}
+
 #[test]
 fn unknown_condition_lists_the_conditions() {
     let (_, msg) = broken(|v| v["conditions"][1]["condition"] = "tamer".into());
