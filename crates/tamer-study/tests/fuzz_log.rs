@@ -15,6 +15,9 @@
 //! Each property runs 256 cases by default (`PROPTEST_CASES` overrides, e.g. for a longer
 //! fuzzing run); each finishes in a few seconds in a release build.
 
+// The reader's own `Result<_, StudyError>` is passed through threads and helpers as is.
+#![allow(clippy::result_large_err)]
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;

@@ -12,6 +12,9 @@
 //! Each property runs 1024 cases by default (`PROPTEST_CASES` overrides, e.g. for a longer
 //! fuzzing run); each finishes in a few seconds in a release build.
 
+// The loader's own `Result<Protocol, StudyError>` is passed through threads and helpers as is.
+#![allow(clippy::result_large_err)]
+
 mod common;
 
 use std::path::{Path, PathBuf};
