@@ -47,7 +47,7 @@ pub use pipeline::{CaptureEvent, CapturePipeline, LEVEL_INTERVAL_S, SegmentMode}
 pub use ptt::{HISTORY_S, PushToTalk, PushToTalkConfig};
 pub use replay::{Replay, replay_wav};
 pub use vad::{Utterance, VadConfig, VadEvent, VoiceActivityDetector};
-pub use wav::{Audio16k, load_wav};
+pub use wav::{Audio16k, load_wav, wav_bytes};
 
 /// The sample rate of everything after resampling, and of the committed fixtures (Whisper's).
 pub const SAMPLE_RATE: u32 = 16_000;

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use hound::{SampleFormat, WavReader};
+use hound::{SampleFormat, WavReader, WavSpec, WavWriter};
 
 use crate::resample::StreamResampler;
 use crate::{AudioError, SAMPLE_RATE};
@@ -51,6 +51,27 @@ pub fn load_wav(path: impl AsRef<Path>) -> Result<Audio16k, AudioError> {
         source_rate: raw.rate,
         source_channels: raw.channels,
     })
+}
+
+/// `samples` (16 kHz mono, [-1, 1]) as the bytes of a 16-bit PCM WAV file: what a study
+/// session keeps of each utterance. Built in memory so the caller decides how the file
+/// reaches the disk (the study writes it crash-safely).
+pub fn wav_bytes(samples: &[f32]) -> Vec<u8> {
+    let spec = WavSpec {
+        channels: 1,
+        sample_rate: SAMPLE_RATE,
+        bits_per_sample: 16,
+        sample_format: SampleFormat::Int,
+    };
+    let mut bytes = std::io::Cursor::new(Vec::with_capacity(44 + 2 * samples.len()));
+    // Writing to memory cannot fail but for a file over 4 GiB, hours longer than an utterance.
+    let mut writer = WavWriter::new(&mut bytes, spec).expect("a WAV header in memory");
+    for &x in samples {
+        let value = (x.clamp(-1.0, 1.0) * f32::from(i16::MAX)).round() as i16;
+        writer.write_sample(value).expect("a sample in memory");
+    }
+    writer.finalize().expect("a WAV file in memory");
+    bytes.into_inner()
 }
 
 /// Reads a WAV file without converting it, for the replay path (which resamples as it streams).

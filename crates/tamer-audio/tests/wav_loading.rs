@@ -175,3 +175,24 @@ fn truncated_wav_is_an_error_naming_the_file() {
         assert!(message(&err).contains(name), "{err}");
     }
 }
+
+#[test]
+fn wav_bytes_load_back_sample_for_sample_at_16_bit_precision() {
+    let samples: Vec<f32> = sine(16_000, 8_000, 440.0)
+        .into_iter()
+        .map(|x| x as f32)
+        .chain([1.5, -1.5])
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("utterance.wav");
+    std::fs::write(&path, tamer_audio::wav_bytes(&samples)).unwrap();
+    let audio = load_wav(&path).unwrap();
+    assert_eq!((audio.source_rate, audio.source_channels), (16_000, 1));
+    assert_eq!(audio.samples.len(), samples.len());
+    for (a, b) in audio.samples.iter().zip(&samples) {
+        assert!(
+            (a - b.clamp(-1.0, 1.0)).abs() < 1.0 / 16_000.0,
+            "{a} vs {b}"
+        );
+    }
+}
