@@ -114,7 +114,8 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<()> {
         (Some(export), _) => export.clone(),
         (None, Some(data)) => {
             let export = out.join("export");
-            super::study::export_logs(data, &export)?;
+            // The report's tables need no voices.
+            super::study::export_logs(data, &export, tamer_study::export::Recordings::Exclude)?;
             export
         }
         (None, None) => bail!("give EXPORT_DIR, --data-dir DIR or --csv FILE"),

@@ -8,6 +8,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, TranscriberConfig};
+use tamer_study::export::Recordings;
 use tamer_study::headless::TeacherScorer;
 use tamer_study::pilot::{pilot_person, pilot_script};
 use tamer_study::{
@@ -26,7 +27,8 @@ pub enum StudyCommand {
     /// form answers), to try the protocol, the export and the analysis before recruiting.
     Pilot(PilotArgs),
     /// Write tidy CSV tables (participants, sessions, conditions, episodes, evaluations,
-    /// feedback, questionnaire items and scores, outcomes) from every session log.
+    /// feedback, questionnaire items and scores, outcomes) from every session log, with the
+    /// recordings of spoken feedback unless --without-recordings.
     Export(ExportArgs),
 }
 
@@ -131,9 +133,15 @@ pub struct ExportArgs {
     /// The same, given without the flag.
     #[arg(value_name = "DATA_DIR", conflicts_with = "data_dir_flag")]
     data_dir: Option<PathBuf>,
-    /// Where the CSV files go (created if needed).
+    /// Where the CSV files go (created if needed). Each spoken feedback row's recording is
+    /// copied to OUT/audio/<protocol>/<participant>/ and named in feedback.csv's `audio`
+    /// column, so the folder stands alone.
     #[arg(long)]
     out: PathBuf,
+    /// Leave the participants' recordings out (a voice is personal data): no WAV is
+    /// copied and feedback.csv's `audio` column is empty, for sharing the tables.
+    #[arg(long)]
+    without_recordings: bool,
 }
 
 pub fn run(command: StudyCommand) -> anyhow::Result<()> {
@@ -475,21 +483,31 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         .data_dir_flag
         .or(args.data_dir)
         .expect("clap requires one of the two");
-    export_logs(&data_dir, &args.out)
+    let recordings = match args.without_recordings {
+        true => Recordings::Exclude,
+        false => Recordings::Include,
+    };
+    export_logs(&data_dir, &args.out, recordings)
 }
 
 /// Writes the tidy tables of every session log under `data_dir` to `out` and says what
 /// it wrote (`study export`, and `analyze --data-dir` before its report).
-pub fn export_logs(data_dir: &Path, out: &Path) -> anyhow::Result<()> {
+pub fn export_logs(data_dir: &Path, out: &Path, recordings: Recordings) -> anyhow::Result<()> {
     if tamer_study::export::find_logs(data_dir)?.is_empty() {
         bail!(
             "no session logs under {} (expected <data-dir>/<protocol>/<participant>/session.jsonl)",
             data_dir.display()
         );
     }
-    let summary = tamer_study::export::export(data_dir, out)?;
+    let summary = tamer_study::export::export(data_dir, out, recordings)?;
     for (log, reason) in &summary.skipped {
         eprintln!("warning: left out {}: {reason}", log.display());
+    }
+    for wav in &summary.missing_recordings {
+        eprintln!(
+            "warning: {} is named by its log but missing; its rows' audio cell is empty",
+            wav.display()
+        );
     }
     println!(
         "{} session(s) from {}",
@@ -498,6 +516,14 @@ pub fn export_logs(data_dir: &Path, out: &Path) -> anyhow::Result<()> {
     );
     for (path, rows) in &summary.tables {
         println!("  {:>7} rows  {}", rows, path.display());
+    }
+    match recordings {
+        Recordings::Include => println!(
+            "  {:>7} recordings in {}",
+            summary.recordings,
+            out.join(tamer_study::recordings::AUDIO_DIR).display()
+        ),
+        Recordings::Exclude => println!("  recordings left out"),
     }
     Ok(())
 }

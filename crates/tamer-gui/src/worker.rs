@@ -22,8 +22,8 @@ use tamer_learner::Condition;
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, SpokenFeedback, TranscriberConfig};
 use tamer_study::{
-    AudioSource, Build, Clock, Event, Input, MicrophoneMode, Protocol, Provenance, Record, Session,
-    UtteranceEvent, VirtualClock, read_log, step, utterance_event,
+    AudioSource, Build, Clock, Event, Input, MicrophoneMode, Protocol, Provenance, Record,
+    Recording, Session, UtteranceEvent, VirtualClock, read_log, step, utterance_event,
 };
 
 /// The session clock, shared by the worker, the microphone and (in tests) the test itself.
@@ -314,7 +314,8 @@ impl Drop for Worker {
 enum SpeechMsg {
     Ready,
     Unavailable(String),
-    Heard(Heard),
+    /// The report on an utterance, and its audio for the session to keep.
+    Heard(Heard, Recording),
 }
 
 /// Reads the session log's new lines as they are appended (the engine's own record of each
@@ -624,10 +625,10 @@ impl State {
         match msg {
             SpeechMsg::Ready => self.published.speech = SpeechState::Ready,
             SpeechMsg::Unavailable(why) => self.published.speech = SpeechState::Unavailable(why),
-            SpeechMsg::Heard(heard) => {
+            SpeechMsg::Heard(heard, recording) => {
                 self.published.scoring = self.published.scoring.saturating_sub(1);
                 // A clip without a score still ends a speaking halt (the engine logs why).
-                self.input(Input::Utterance(heard.event.clone()));
+                self.input(Input::Recorded(heard.event.clone(), recording));
                 self.published.heard = Some(heard);
             }
         }
@@ -702,7 +703,8 @@ impl State {
     fn prediction_before(&mut self, input: &Input) -> Option<f64> {
         let credited_from = match input {
             Input::Key(_) => None,
-            Input::Utterance(UtteranceEvent::Scored { onset, .. }) => Some(*onset),
+            Input::Utterance(UtteranceEvent::Scored { onset, .. })
+            | Input::Recorded(UtteranceEvent::Scored { onset, .. }, _) => Some(*onset),
             _ => return None,
         };
         let clock = self.config.clock.clone();
@@ -759,10 +761,11 @@ fn speech_thread(
             )));
             // Drain jobs so the worker's count of pending utterances stays right.
             for utterance in jobs {
-                let _ = results.send(SpeechMsg::Heard(heard(
+                let heard = heard(
                     &utterance,
                     Err("the speech models are not installed".into()),
-                )));
+                );
+                let _ = results.send(SpeechMsg::Heard(heard, utterance.into()));
             }
             return;
         }
@@ -772,8 +775,9 @@ fn speech_thread(
         let result = pipeline
             .feedback(&utterance)
             .map_err(|e| crate::error_text(&e));
+        let heard = heard(&utterance, result);
         if results
-            .send(SpeechMsg::Heard(heard(&utterance, result)))
+            .send(SpeechMsg::Heard(heard, utterance.into()))
             .is_err()
         {
             return;

@@ -408,6 +408,10 @@ fn tables() -> Vec<Fixed> {
                     "transcript",
                     "What the transcriber heard, for speech; empty for keys.",
                 ),
+                text(
+                    "audio",
+                    "The utterance's recording, a 16 kHz mono WAV from its onset to its end, relative to the export folder (audio/<protocol>/<participant>/<block>-<seq>.wav, seq being the utterance's record in the log); empty for keys, for a protocol with save_utterance_audio off, and in an export made with --without-recordings.",
+                ),
                 integer(
                     "credited_pairs",
                     "State-action pairs the feedback was credited to (for advice, the states it was credited at).",
@@ -990,7 +994,8 @@ mod tests {
         log.append(0.0, started).unwrap();
         log.append(1.0, Event::ConsentDeclined).unwrap();
         let out = dir.path().join("out");
-        let summary = crate::export::export(dir.path(), &out).unwrap();
+        let summary =
+            crate::export::export(dir.path(), &out, crate::export::Recordings::Include).unwrap();
         summary
             .tables
             .iter()

@@ -133,6 +133,17 @@ pub enum StudyError {
         /// The participant in the log.
         found_participant: String,
     },
+    /// An export without recordings was asked for in a folder that holds an earlier
+    /// export's recordings: the folder would look shareable and still hold voices.
+    #[error(
+        "{}: an earlier export's recordings are there; an export without recordings must not \
+         sit beside them: remove that folder or choose another --out",
+        path.display()
+    )]
+    RecordingsInExport {
+        /// The export's `audio` folder.
+        path: PathBuf,
+    },
     /// A questionnaire file or a submitted form was refused.
     #[error(transparent)]
     Questionnaire(#[from] tamer_questionnaires::QuestionnaireError),

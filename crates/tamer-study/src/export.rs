@@ -8,6 +8,12 @@
 //! of every header written, its type, unit, allowed values and meaning, the questionnaire
 //! columns of `participants.csv` and `outcomes.csv` described from their forms.
 //!
+//! With [`Recordings::Include`] (the default of `study export`) each spoken row's WAV
+//! ([`crate::recordings`]) is copied to `<out>/audio/<protocol>/<participant>/` and named
+//! in `feedback.csv`'s `audio` column, so the export stands alone; with
+//! [`Recordings::Exclude`] (`--without-recordings`, to share data without the
+//! participants' voices) the column is empty and no audio is written.
+//!
 //! In `feedback.csv`, `time` is when the feedback is credited from (the key press, or the
 //! speech onset), `arrived` when it reached the learner, `step` the agent's step counter
 //! then, and `oracle_value` the domain oracle's verdict (tamer-teacher, [-2, 2]) on the last
@@ -31,6 +37,15 @@ use tamer_teacher::Oracle;
 /// A logged step: its time, observation and action (what the oracle judges).
 type ShownStep = (f64, Vec<f64>, usize);
 
+/// Whether an export carries the participants' voices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Recordings {
+    /// Copy each spoken row's WAV into the export and name it in `feedback.csv`.
+    Include,
+    /// Leave every recording out: the `audio` column stays empty.
+    Exclude,
+}
+
 /// What [`export`] wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExportSummary {
@@ -42,6 +57,11 @@ pub struct ExportSummary {
     /// Logs left out because they could not be read, with the reason: one damaged log
     /// must not keep every other participant out of the tables.
     pub skipped: Vec<(PathBuf, String)>,
+    /// Recordings copied into `<out>/audio/`.
+    pub recordings: usize,
+    /// Recordings a log names that are not in its folder (deleted by hand): their rows
+    /// have an empty `audio` cell.
+    pub missing_recordings: Vec<PathBuf>,
 }
 
 /// The session logs under a data directory, sorted: `<data>/<protocol>/<participant>/session.jsonl`.
@@ -155,13 +175,69 @@ fn on_screen<'s>(
     seen.checked_sub(1).map(|i| &steps[i])
 }
 
-/// Writes the tables of every session under `data_dir` into `out` (created if needed).
-pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> {
+/// Copies the recordings of an export's rows into `<out>/audio/`, once each.
+struct RecordingCopier {
+    out: PathBuf,
+    recordings: Recordings,
+    copied: std::collections::BTreeSet<PathBuf>,
+    missing: Vec<PathBuf>,
+}
+
+impl RecordingCopier {
+    /// The `audio` cell of a row whose utterance's record names `audio` (relative to the
+    /// folder of `log`): its path in the export, after copying it there.
+    fn cell(&mut self, log: &Path, audio: Option<&str>) -> Result<String, StudyError> {
+        let Some(audio) = audio.filter(|_| self.recordings == Recordings::Include) else {
+            return Ok(String::new());
+        };
+        let participant = log.parent().unwrap_or(Path::new("."));
+        let source = participant.join(audio);
+        let name = Path::new(audio).file_name().unwrap_or_default();
+        let protocol = participant.parent().and_then(Path::file_name);
+        let cell = Path::new(crate::recordings::AUDIO_DIR)
+            .join(protocol.unwrap_or_default())
+            .join(participant.file_name().unwrap_or_default())
+            .join(name);
+        let io = |path: &Path| {
+            let path = path.to_owned();
+            move |source| StudyError::Io { path, source }
+        };
+        if !source.is_file() {
+            self.missing.push(source);
+            return Ok(String::new());
+        }
+        let target = self.out.join(&cell);
+        if self.copied.insert(target.clone()) {
+            let folder = target.parent().expect("under out");
+            std::fs::create_dir_all(folder).map_err(io(folder))?;
+            std::fs::copy(&source, &target).map_err(io(&target))?;
+        }
+        Ok(cell.to_string_lossy().replace('\\', "/"))
+    }
+}
+
+/// Writes the tables of every session under `data_dir` into `out` (created if needed),
+/// with or without the recordings.
+pub fn export(
+    data_dir: &Path,
+    out: &Path,
+    recordings: Recordings,
+) -> Result<ExportSummary, StudyError> {
     let logs = find_logs(data_dir)?;
     std::fs::create_dir_all(out).map_err(|source| StudyError::Io {
         path: out.to_owned(),
         source,
     })?;
+    let audio_out = out.join(crate::recordings::AUDIO_DIR);
+    if recordings == Recordings::Exclude && audio_out.exists() {
+        return Err(StudyError::RecordingsInExport { path: audio_out });
+    }
+    let mut copier = RecordingCopier {
+        out: out.to_owned(),
+        recordings,
+        copied: Default::default(),
+        missing: Vec::new(),
+    };
     let mut sessions = Table::new(
         "sessions.csv",
         &[
@@ -240,6 +316,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
             "value",
             "advice",
             "transcript",
+            "audio",
             "credited_pairs",
             "oracle_value",
         ],
@@ -293,6 +370,8 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         let mut counts: BTreeMap<&str, [u32; 4]> = BTreeMap::new();
         let mut ended: BTreeMap<&str, (u32, f64, String)> = BTreeMap::new();
         let mut pending_feedback = Vec::new();
+        // The last utterance's recording: the spoken feedback and advice it gave follow it.
+        let mut heard_audio: Option<&str> = None;
         for (r, &gone) in records.iter().zip(&dropped) {
             if gone {
                 continue;
@@ -326,6 +405,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     ran_with = provenance.as_deref().or(ran_with);
                 }
                 Event::ReactionDelayFitted { delay, .. } => reaction_delay = *delay,
+                Event::UtteranceScored { audio, .. } => heard_audio = audio.as_deref(),
                 Event::SessionFinished => status = "finished",
                 Event::SessionAborted => status = "aborted",
                 Event::ConsentDeclined => status = "consent_declined",
@@ -440,6 +520,11 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     n[0] += 1;
                     n[if *source == FeedbackSource::Key { 1 } else { 2 }] += 1;
                     let judged = on_screen(&shown, c, *feedback_time);
+                    let audio = match source {
+                        FeedbackSource::Key => None,
+                        FeedbackSource::Speech => heard_audio,
+                    };
+                    let audio = copier.cell(log, audio)?;
                     pending_feedback.push((
                         vec![
                             p.id.clone(),
@@ -456,6 +541,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                             num(*value),
                             String::new(),
                             transcript.clone().unwrap_or_default(),
+                            audio,
                             credited_pairs.to_string(),
                         ],
                         judged.map(|(_, obs, a)| (obs.clone(), *a)),
@@ -475,6 +561,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                     // The oracle's verdict on the advised action in the state then on screen.
                     let advised = on_screen(&shown, c, *advice_time)
                         .map(|(_, obs, _)| (obs.clone(), *action));
+                    let audio = copier.cell(log, heard_audio)?;
                     pending_feedback.push((
                         vec![
                             p.id.clone(),
@@ -488,6 +575,7 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
                             String::new(),
                             action_name.clone(),
                             transcript.clone().unwrap_or_default(),
+                            audio,
                             credited_pairs.to_string(),
                         ],
                         advised,
@@ -679,6 +767,8 @@ pub fn export(data_dir: &Path, out: &Path) -> Result<ExportSummary, StudyError> 
         sessions: logs.len() - skipped.len(),
         tables,
         skipped,
+        recordings: copier.copied.len(),
+        missing_recordings: copier.missing,
     })
 }
 
@@ -756,7 +846,7 @@ mod tests {
         let text = std::fs::read_to_string(&bad).unwrap();
         std::fs::write(&bad, text.replacen('\n', "", 1)).unwrap();
         let out = dir.path().join("out");
-        let summary = export(dir.path(), &out).unwrap();
+        let summary = export(dir.path(), &out, Recordings::Include).unwrap();
         assert_eq!(summary.sessions, 1);
         assert_eq!(summary.skipped.len(), 1);
         assert_eq!(summary.skipped[0].0, bad);

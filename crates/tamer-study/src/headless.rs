@@ -52,9 +52,11 @@
 use crate::StudyError;
 use crate::clock::{Clock, VirtualClock};
 use crate::recorded::{Heard, HeardCache, capture, samples_key, utterance_event};
+use crate::recordings::Recording;
 use crate::session::Block;
 use crate::session::{ExperimenterCommand, Input, Screen, Session, UtteranceEvent, step};
 use serde::Deserialize;
+use std::cell::Cell;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -710,6 +712,8 @@ enum Due {
     Wav(PathBuf),
     /// The voice detector closed an utterance: transcribe and score it.
     Score(Utterance),
+    /// The speech pipeline's report on an utterance, with its recording.
+    Heard(UtteranceEvent, Recording),
 }
 
 /// Starts `participant`'s session of `protocol` in `data_dir` and runs `script` to its end
@@ -896,6 +900,9 @@ struct SessionChair<'a> {
     stage: usize,
     /// Session time of block time 0.
     origin: f64,
+    /// The recording of the utterance report the occupant just handed over (see
+    /// [`ScriptOccupant::recording`]).
+    recording: &'a Cell<Option<Recording>>,
 }
 
 impl SessionChair<'_> {
@@ -923,7 +930,13 @@ impl Chair for SessionChair<'_> {
         let offset = self.session.time(&*self.clock) - self.clock.now();
         let input = match input {
             BlockInput::Key(key) => Input::Key(key),
-            BlockInput::Utterance(u) => Input::Utterance(u.shifted(self.origin - offset)),
+            BlockInput::Utterance(u) => {
+                let u = u.shifted(self.origin - offset);
+                match self.recording.take() {
+                    Some(recording) => Input::Recorded(u, recording),
+                    None => Input::Utterance(u),
+                }
+            }
             BlockInput::Experimenter(c) => Input::Experimenter(c),
         };
         Ok(step(self.session, input, &*self.clock)?)
@@ -955,6 +968,10 @@ struct ScriptOccupant<'a, 's, 'p> {
     mode: SegmentMode,
     queue: Planned<Due>,
     teacher: Option<ScriptTeacher<'s>>,
+    /// Where [`Occupant::pop_due`] leaves the recording of the utterance report it returns,
+    /// for the chair to pass to the session with it (the training loop's inputs carry no
+    /// audio, and the chair takes each input at once).
+    recording: &'a Cell<Option<Recording>>,
 }
 
 impl ScriptOccupant<'_, '_, '_> {
@@ -1102,7 +1119,11 @@ impl Occupant for ScriptOccupant<'_, '_, '_> {
                 Due::Score(utterance) => {
                     let heard = self.ctx.hear(&utterance);
                     let at = time + micros(self.ctx.script.scoring_seconds);
-                    self.push(at, Due::Input(BlockInput::Utterance(heard)));
+                    self.push(at, Due::Heard(heard, Recording::from(utterance)));
+                }
+                Due::Heard(event, recording) => {
+                    self.recording.set(Some(recording));
+                    return Ok(Some(BlockInput::Utterance(event)));
                 }
                 Due::Input(input) => {
                     if matches!(input, BlockInput::Key(_)) {
@@ -1175,12 +1196,14 @@ fn train(
         }
         _ => None,
     };
+    let recording = Cell::new(None);
     let mut occupant = ScriptOccupant {
         ctx,
         plan,
         mode,
         queue: Planned::default(),
         teacher,
+        recording: &recording,
     };
     for (i, e) in plan.events.iter().enumerate() {
         occupant.push(micros(e.at), Due::Script(i));
@@ -1190,6 +1213,7 @@ fn train(
         clock,
         stage,
         origin,
+        recording: &recording,
     };
     sit(&mut chair, &mut occupant)
 }

@@ -26,6 +26,9 @@
 //!   "pauses": {"key_pause_seconds": 2.0},                // speech pauses: onset to scoring
 //!   "keys": {"ArrowUp": 1.0, "ArrowDown": -1.0},        // key name -> feedback in [-2, 2]
 //!   "microphone": "voice-activity",     // | "push-to-talk"
+//!   "save_utterance_audio": true,       // default: each utterance's audio as a WAV in
+//!                                       // <participant>/audio/ (see `recordings`); the
+//!                                       // consent screen says whether it is kept
 //!   "questionnaires": {"dir": "questionnaires",          // relative to the protocol file
 //!                      "pre": ["nars", "teaching_experience", "mini_ipip", "demographics"],
 //!                      "post_condition": ["sus", "nasa_tlx"], "post_study": []},
@@ -57,6 +60,7 @@ pub mod protocol;
 pub mod provenance;
 pub mod record;
 pub mod recorded;
+pub mod recordings;
 pub mod session;
 pub mod sources;
 
@@ -88,6 +92,7 @@ pub use record::{
     Durability, Event, FeedbackSource, LogContents, Record, SessionLog, log_path, read_log,
 };
 pub use recorded::{NO_WORDS, RecordedSpeech, utterance_event};
+pub use recordings::Recording;
 pub use session::{
     Block, ExperimenterCommand, Input, Outcome, Screen, Session, ShownStep, Stage, Status,
     UtteranceEvent, View, stages, step, superseded,

@@ -49,6 +49,11 @@ pub struct Protocol {
     pub keys: BTreeMap<String, f64>,
     /// How the microphone decides when the participant is speaking.
     pub microphone: MicrophoneMode,
+    /// Keep each utterance's audio as a WAV beside the log (`audio/` in the participant's
+    /// folder), so transcripts can be checked and re-scored later. A voice is personal data:
+    /// the consent screen says whether it is kept ([`Protocol::consent_text`]).
+    #[serde(default = "keep_audio")]
+    pub save_utterance_audio: bool,
     /// Which questionnaires come when.
     pub questionnaires: QuestionnaireSchedule,
     /// Texts shown on the welcome, instruction and debrief screens.
@@ -175,6 +180,19 @@ pub struct QuestionnaireSchedule {
     #[serde(default)]
     pub post_study: Vec<String>,
 }
+
+fn keep_audio() -> bool {
+    true
+}
+
+/// Added to the consent screen when the protocol keeps each utterance's audio.
+pub const AUDIO_KEPT_NOTICE: &str = "Your voice is recorded: the audio of what you say to the \
+     agent is saved with your session data, so that what was heard can be checked later. \
+     It is deleted with the rest of your data if you ask.";
+
+/// Added to the consent screen when it does not.
+pub const AUDIO_NOT_KEPT_NOTICE: &str = "Your voice is not recorded: what you say to the agent \
+     is transcribed as you speak, and only the words are kept.";
 
 fn default_questionnaire_dir() -> PathBuf {
     PathBuf::from("questionnaires")
@@ -308,6 +326,18 @@ impl Protocol {
     pub fn sha256(&self) -> String {
         use sha2::{Digest, Sha256};
         format!("{:x}", Sha256::digest(self.text.as_bytes()))
+    }
+
+    /// The welcome and consent screen's text: `texts.welcome`, then whether the participant's
+    /// voice is kept ([`AUDIO_KEPT_NOTICE`] or [`AUDIO_NOT_KEPT_NOTICE`]). Generated from
+    /// `save_utterance_audio` rather than written in each file, so what the participant
+    /// consents to cannot disagree with what the session does.
+    pub fn consent_text(&self) -> String {
+        let notice = match self.save_utterance_audio {
+            true => AUDIO_KEPT_NOTICE,
+            false => AUDIO_NOT_KEPT_NOTICE,
+        };
+        format!("{}\n\n{notice}", self.texts.welcome)
     }
 
     /// The questionnaire folder, resolved against the protocol file's folder.

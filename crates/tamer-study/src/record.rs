@@ -10,7 +10,8 @@
 //! `session.torn-<bytes>.txt` next to the log so the log stays valid and nothing is lost.
 //! A [`SessionLog`] holds an exclusive lock on `session.lock` beside the log for its whole
 //! life, so a second writer (another `study resume`, the GUI) is refused instead of
-//! interleaving its events with the first one's.
+//! interleaving its events with the first one's. Each utterance's audio goes to `audio/`
+//! beside the log ([`crate::recordings`]), written before the record that names it.
 
 use crate::StudyError;
 use crate::provenance::Provenance;
@@ -177,6 +178,9 @@ pub enum Event {
         end: f64,
         /// Why, e.g. `no words`.
         reason: String,
+        /// Its audio, relative to the log's folder (see [`Event::UtteranceScored`]'s).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        audio: Option<String>,
     },
     /// The learner of a resumed training block was rebuilt from the log: the logged steps
     /// and feedback up to the block's last completed episode were fed to a fresh learner
@@ -204,6 +208,11 @@ pub enum Event {
         onset: f64,
         /// Speech end.
         end: f64,
+        /// Its audio from `onset` to `end`, a 16 kHz mono WAV relative to the log's folder
+        /// (`audio/<block>-<seq>.wav`), written before this record; absent when the
+        /// protocol keeps no audio (`save_utterance_audio`) or none came with it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        audio: Option<String>,
     },
     /// Feedback reached the learner.
     Feedback {
@@ -694,6 +703,12 @@ impl SessionLog {
     pub fn path(&self) -> &Path {
         &self.path
     }
+
+    /// The sequence number the next record gets: names the files a record refers to
+    /// (an utterance's WAV) before the record is written.
+    pub fn next_seq(&self) -> u64 {
+        self.next_seq
+    }
 }
 
 #[cfg(test)]
@@ -726,6 +741,7 @@ mod tests {
             onset: 0.0,
             end: 1.0,
             reason: "no words".into(),
+            audio: None,
         };
         let contents = LogContents {
             records: vec![

@@ -14,6 +14,7 @@ use crate::clock::Clock;
 use crate::protocol::{PracticeUnit, Protocol};
 use crate::provenance::{Build, Provenance};
 use crate::record::{Durability, Event, FeedbackSource, Record, SessionLog, log_path};
+use crate::recordings::Recording;
 use crate::{StudyError, participant_number};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -41,6 +42,10 @@ pub enum Input {
     Key(String),
     /// The speech pipeline's report.
     Utterance(UtteranceEvent),
+    /// The speech pipeline's report on an utterance, with what the microphone heard of it:
+    /// the session keeps the audio beside the log when the protocol says so
+    /// ([`crate::recordings`]).
+    Recorded(UtteranceEvent, Recording),
     /// An experimenter command.
     Experimenter(ExperimenterCommand),
 }
@@ -230,6 +235,8 @@ pub struct Session {
     time_offset: f64,
     /// The participant's reaction delay from practice ([`Event::ReactionDelayFitted`]).
     reaction_delay: Option<f64>,
+    /// The consent screen's text ([`Protocol::consent_text`]).
+    consent: String,
 }
 
 /// A training block's learner state recovered from the log (see [`Event::LearnerRestored`]).
@@ -587,6 +594,7 @@ impl Session {
     ) -> Self {
         Self {
             stages: stages(&protocol, &order),
+            consent: protocol.consent_text(),
             protocol,
             participant: participant.to_owned(),
             number,
@@ -1004,7 +1012,7 @@ impl Session {
             (None, None) => Screen::Ended(Outcome::Finished),
             (None, Some(stage)) => match stage {
                 Stage::Welcome => Screen::Welcome {
-                    text: &texts.welcome,
+                    text: &self.consent,
                 },
                 Stage::Questionnaire {
                     instrument,
@@ -1092,7 +1100,10 @@ pub fn step(session: &mut Session, input: Input, clock: &dyn Clock) -> Result<()
         Input::Tick => Ok(()),
         Input::Experimenter(command) => session.on_experimenter(now, command),
         Input::Key(key) => session.on_key(now, key),
-        Input::Utterance(u) => session.on_utterance(now, u.shifted(session.time_offset)),
+        Input::Utterance(u) => session.on_utterance(now, u.shifted(session.time_offset), None),
+        Input::Recorded(u, recording) => {
+            session.on_utterance(now, u.shifted(session.time_offset), Some(&recording))
+        }
         Input::Consent(yes) => session.on_consent(now, yes),
         Input::Continue => session.on_continue(now),
         Input::Answers(answers) => session.on_answers(now, answers),
@@ -1191,16 +1202,37 @@ impl Session {
         )
     }
 
-    fn on_utterance(&mut self, now: f64, u: UtteranceEvent) -> Result<(), StudyError> {
-        if self.training.is_none() {
+    fn on_utterance(
+        &mut self,
+        now: f64,
+        u: UtteranceEvent,
+        recording: Option<&Recording>,
+    ) -> Result<(), StudyError> {
+        let Some(training) = &self.training else {
             return self.ignore(now, format!("Utterance({u:?})"), "not used on this screen");
-        }
+        };
+        let block = match training.block() {
+            Block::Practice(_) => "practice",
+            Block::Condition(c) => c.id(),
+        };
+        // The file first, so that the record never names a file that is not whole on disk.
+        let audio = match (&u, recording) {
+            (UtteranceEvent::SpeechStarted { .. }, _) | (_, None) => None,
+            (_, Some(_)) if !self.protocol.save_utterance_audio => None,
+            (_, Some(r)) => Some(crate::recordings::save(
+                self.log.path(),
+                block,
+                self.log.next_seq(),
+                r,
+            )?),
+        };
         let event = match &u {
             UtteranceEvent::SpeechStarted { onset } => Event::SpeechStarted { onset: *onset },
             UtteranceEvent::Discarded { onset, end, reason } => Event::UtteranceDiscarded {
                 onset: *onset,
                 end: *end,
                 reason: reason.clone(),
+                audio,
             },
             UtteranceEvent::Scored {
                 transcript,
@@ -1212,6 +1244,7 @@ impl Session {
                 score: *score,
                 onset: *onset,
                 end: *end,
+                audio,
             },
         };
         self.log(now, event)?;

@@ -37,7 +37,8 @@ fn run(person: &str) -> (Option<f64>, Vec<usize>, Vec<usize>) {
     let log = run_session(protocol, dir.path(), "P01", &script).unwrap();
     let records = read_log(&log).unwrap().records;
     let out = dir.path().join("csv");
-    tamer_study::export::export(dir.path(), &out).unwrap();
+    tamer_study::export::export(dir.path(), &out, tamer_study::export::Recordings::Include)
+        .unwrap();
     let sessions = std::fs::read_to_string(out.join("sessions.csv")).unwrap();
     let (header, row) = sessions.split_once('\n').unwrap();
     let column = header.split(',').position(|h| h == "reaction_delay");
