@@ -1,5 +1,5 @@
 //! `tamer-lab study`: plan the condition orders, run or resume a session headless from a
-//! script, and export the logs as tidy CSV tables.
+//! script, export the logs as tidy CSV tables, and delete a participant's data.
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -12,7 +12,8 @@ use tamer_study::export::Recordings;
 use tamer_study::headless::TeacherScorer;
 use tamer_study::pilot::{pilot_person, pilot_script};
 use tamer_study::{
-    Durability, Event, Protocol, Provenance, Script, Session, VirtualClock, read_log, run_script,
+    Durability, Event, ParticipantData, Protocol, Provenance, Script, Session, VirtualClock,
+    read_log, run_script,
 };
 
 #[derive(Debug, Subcommand)]
@@ -30,6 +31,10 @@ pub enum StudyCommand {
     /// feedback, questionnaire items and scores, outcomes) from every session log, with the
     /// recordings of spoken feedback unless --without-recordings.
     Export(ExportArgs),
+    /// Delete every file of one participant (a withdrawal): their whole folder under the
+    /// data directory, i.e. the session log, its lock, torn-line copies and the audio
+    /// recordings. Refuses a session that is running; asks first unless --yes.
+    DeleteParticipant(DeleteArgs),
 }
 
 #[derive(Debug, Args)]
@@ -144,6 +149,22 @@ pub struct ExportArgs {
     without_recordings: bool,
 }
 
+#[derive(Debug, Args)]
+pub struct DeleteArgs {
+    /// The data directory the sessions wrote to (the --data-dir of `study run`).
+    #[arg(long, visible_alias = "data", value_name = "DIR")]
+    data_dir: PathBuf,
+    /// The protocol file, or its id (the folder under the data directory).
+    #[arg(long)]
+    protocol: String,
+    /// The participant id, e.g. P07.
+    #[arg(long)]
+    participant: String,
+    /// Delete without asking to confirm.
+    #[arg(long)]
+    yes: bool,
+}
+
 pub fn run(command: StudyCommand) -> anyhow::Result<()> {
     match command {
         StudyCommand::Plan(args) => plan(args),
@@ -151,6 +172,7 @@ pub fn run(command: StudyCommand) -> anyhow::Result<()> {
         StudyCommand::Resume(args) => session(args, true),
         StudyCommand::Pilot(args) => pilot(args),
         StudyCommand::Export(args) => export(args),
+        StudyCommand::DeleteParticipant(args) => delete_participant(args),
     }
 }
 
@@ -525,5 +547,40 @@ pub fn export_logs(data_dir: &Path, out: &Path, recordings: Recordings) -> anyho
         ),
         Recordings::Exclude => println!("  recordings left out"),
     }
+    Ok(())
+}
+
+/// Deletes one participant's folder after listing it, and asking unless `--yes`.
+fn delete_participant(args: DeleteArgs) -> anyhow::Result<()> {
+    let protocol_id = match Path::new(&args.protocol).is_file() {
+        true => Protocol::load(&args.protocol)?.id,
+        false => args.protocol.clone(),
+    };
+    let data = ParticipantData::open(&args.data_dir, &protocol_id, &args.participant)?;
+    let who = &args.participant;
+    println!(
+        "participant {who} of protocol {protocol_id}: {} file(s) in {}",
+        data.files().len(),
+        data.folder().display()
+    );
+    for file in data.files() {
+        println!("  {}", file.display());
+    }
+    if !args.yes {
+        use std::io::Write;
+        print!("Delete them for good? Type the participant id ({who}) to confirm: ");
+        std::io::stdout().flush()?;
+        let mut answer = String::new();
+        std::io::stdin().read_line(&mut answer)?;
+        if answer.trim() != who {
+            bail!("nothing deleted (the answer was not '{who}')");
+        }
+    }
+    let removed = data.delete()?;
+    println!(
+        "deleted {} file(s) of {who} and the folder; exports written before still hold \
+         their rows: export again",
+        removed.len()
+    );
     Ok(())
 }

@@ -144,6 +144,14 @@ pub enum StudyError {
         /// The export's `audio` folder.
         path: PathBuf,
     },
+    /// There is no data of that participant to delete.
+    #[error("no data of participant '{participant}' at {}", path.display())]
+    NoParticipantData {
+        /// The participant id.
+        participant: String,
+        /// Their folder, where it was looked for.
+        path: PathBuf,
+    },
     /// A questionnaire file or a submitted form was refused.
     #[error(transparent)]
     Questionnaire(#[from] tamer_questionnaires::QuestionnaireError),

@@ -55,6 +55,7 @@ mod error;
 pub mod export;
 pub mod headless;
 pub mod order;
+pub mod participant_data;
 pub mod pilot;
 pub mod protocol;
 pub mod provenance;
@@ -83,6 +84,7 @@ pub use headless::{
     RunSummary, Script, ScriptError, modelled_speech_timing, run_script, run_session,
 };
 pub use order::{OrderPolicy, PlanRow, participant_id, participant_number, williams_square};
+pub use participant_data::ParticipantData;
 pub use protocol::{
     ConditionSpec, Domain, Evaluation, MicrophoneMode, Pauses, Practice, PracticeUnit, Protocol,
     QuestionnaireSchedule, Texts, TrainingBudget, load_protocol_dir,

@@ -458,7 +458,7 @@ pub fn log_path(data_dir: &Path, protocol_id: &str, participant: &str) -> PathBu
 
 /// Takes the exclusive lock that guards the log at `log`, and writes our pid into it.
 /// The OS drops the lock when the process dies, so a killed session never leaves it held.
-fn lock_log(log: &Path) -> Result<File, StudyError> {
+pub(crate) fn lock_log(log: &Path) -> Result<File, StudyError> {
     let lock_path = log.with_file_name(LOCK_FILE);
     let io = |source| StudyError::Io {
         path: lock_path.clone(),
