@@ -127,4 +127,24 @@ fn recorded_utterance_pauses_then_shows_transcript_and_score() {
     // Credited from the speech onset on the session clock (the clip started at the clock's
     // time when it was queued, 0).
     assert!((spoken[0].1 - feedback.onset).abs() < 1e-9);
+    // The utterance's audio is kept beside the log, named by its record, as long as it.
+    let kept: Vec<(String, f64)> = read_log(&log)
+        .unwrap()
+        .records
+        .iter()
+        .filter_map(|r| match &r.event {
+            Event::UtteranceScored {
+                audio, onset, end, ..
+            } => Some((audio.clone().expect("named"), end - onset)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(kept.len(), 1);
+    let wav = tamer_audio::load_wav(log.parent().unwrap().join(&kept[0].0)).unwrap();
+    assert!(
+        (wav.duration() - kept[0].1).abs() <= 0.02,
+        "{} s of audio for {} s of speech",
+        wav.duration(),
+        kept[0].1
+    );
 }

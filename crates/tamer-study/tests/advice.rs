@@ -1,7 +1,7 @@
 //! Spoken advice through a whole study: a headless nlp-advice session with a simulated
 //! expert who advises, its log, and the exported tables that carry the advice.
 use std::path::Path;
-use tamer_study::export::export;
+use tamer_study::export::{Recordings, export};
 use tamer_study::{Event, Protocol, Script, read_log, run_session};
 
 fn protocol() -> Protocol {
@@ -77,7 +77,7 @@ fn advice_is_logged_and_exported_with_its_action_and_the_oracles_verdict_on_it()
         );
     }
     let out = dir.path().join("export");
-    export(dir.path(), &out).unwrap();
+    export(dir.path(), &out, Recordings::Include).unwrap();
     let feedback = rows(&out.join("feedback.csv"));
     let advised: Vec<_> = feedback
         .iter()

@@ -4,7 +4,7 @@
 //! column added to the export without an entry in `codebook.rs` fails here.
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use tamer_study::export::export;
+use tamer_study::export::{Recordings, export};
 use tamer_study::{Protocol, Script, Session, VirtualClock, run_session};
 
 fn protocols_dir() -> PathBuf {
@@ -128,7 +128,7 @@ fn the_codebook_describes_every_column_written_and_the_data_fit_it() {
     drop(Session::start(protocol(), &data, "P05", &VirtualClock::default()).unwrap());
 
     let out = dir.path().join("export");
-    let summary = export(&data, &out).unwrap();
+    let summary = export(&data, &out, Recordings::Include).unwrap();
     assert_eq!(summary.sessions, 5);
     let codebook_path = out.join("codebook.json");
     assert_eq!(

@@ -492,3 +492,86 @@ fn a_wordless_utterance_ends_the_speaking_halt() {
         tamer_study::Status::Running
     ));
 }
+
+#[test]
+fn the_consent_screen_says_whether_the_voice_is_kept() {
+    for keep in [true, false] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut p = protocol(&["nlp"], "fixed", &[], &[], 1.0);
+        p.save_utterance_audio = keep;
+        let clock = VirtualClock::default();
+        let s = Session::start(p, dir.path(), "P01", &clock).unwrap();
+        let tamer_study::Screen::Welcome { text } = s.view(&clock).screen else {
+            panic!("the session opens on the consent screen")
+        };
+        let (said, not_said) = match keep {
+            true => (
+                tamer_study::protocol::AUDIO_KEPT_NOTICE,
+                tamer_study::protocol::AUDIO_NOT_KEPT_NOTICE,
+            ),
+            false => (
+                tamer_study::protocol::AUDIO_NOT_KEPT_NOTICE,
+                tamer_study::protocol::AUDIO_KEPT_NOTICE,
+            ),
+        };
+        assert!(text.ends_with(said), "{text}");
+        assert!(!text.contains(not_said), "{text}");
+        assert!(text.starts_with(&tamer_study::Texts::default().welcome));
+    }
+}
+
+#[test]
+fn a_recorded_utterance_is_saved_before_its_record_which_names_it() {
+    // The committed clip as the detector would hand it over: speech from 0.25 s to 0.8465 s
+    // of the clip, the clip starting 1.0 s into training.
+    let clip = tamer_audio::load_wav(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/audio/good_job.wav"),
+    )
+    .unwrap();
+    let utterance = |start: f64| tamer_audio::Utterance {
+        samples: clip.samples.clone(),
+        start,
+        onset: start + 0.25,
+        end: start + 0.8465,
+        emitted_at: start + clip.duration(),
+    };
+    for keep in [true, false] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut clock = VirtualClock::default();
+        let mut p = protocol(&["nlp"], "fixed", &[], &[], 1.0);
+        p.save_utterance_audio = keep;
+        let mut s = into_training(p, dir.path(), "P01", &mut clock);
+        run_until(&mut s, &mut clock, 2.5);
+        let u = utterance(1.0);
+        let scored = UtteranceEvent::Scored {
+            transcript: "good job".into(),
+            score: 1.2,
+            onset: u.onset,
+            end: u.end,
+        };
+        step(&mut s, Input::Recorded(scored, u.into()), &clock).unwrap();
+        let records = records(&s);
+        let (seq, audio) = records
+            .iter()
+            .find_map(|r| match &r.event {
+                Event::UtteranceScored { audio, .. } => Some((r.seq, audio.clone())),
+                _ => None,
+            })
+            .unwrap();
+        let folder = s.log_path().parent().unwrap().to_owned();
+        if !keep {
+            assert_eq!(audio, None);
+            assert!(!folder.join("audio").exists());
+            continue;
+        }
+        let audio = audio.unwrap();
+        assert_eq!(audio, format!("audio/nlp-{seq:06}.wav"));
+        let saved = tamer_audio::load_wav(folder.join(&audio)).unwrap();
+        assert!((saved.duration() - 0.5965).abs() < 1.0 / 16_000.0);
+        // Its samples are the clip's from the onset on, at 16-bit precision.
+        let from = (0.25 * 16_000.0_f64).round() as usize;
+        for (a, b) in saved.samples.iter().zip(&clip.samples[from..]) {
+            assert!((a - b).abs() < 1e-4);
+        }
+    }
+}
