@@ -58,8 +58,9 @@ pub struct RunArgs {
     /// The participant id: letters, digits, '-' or '_' ending in a number, e.g. P07.
     #[arg(long)]
     participant: String,
-    /// Where session logs go: <DIR>/<protocol id>/<participant>/session.jsonl (the same
-    /// flag as `gui`, `study export` and `analyze`).
+    /// Where session logs go: <DIR>/<protocol id>/<participant>/session.jsonl, with each
+    /// utterance's audio in audio/ beside it unless the protocol's save_utterance_audio is
+    /// false (the same flag as `gui`, `study export` and `analyze`).
     #[arg(
         long,
         visible_alias = "data",
