@@ -1,5 +1,5 @@
 //! `tamer-lab study`: plan the condition orders, run or resume a session headless from a
-//! script, and export the logs as tidy CSV tables.
+//! script, export the logs as tidy CSV tables, and delete a participant's data.
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -8,10 +8,12 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, TranscriberConfig};
+use tamer_study::export::Recordings;
 use tamer_study::headless::TeacherScorer;
 use tamer_study::pilot::{pilot_person, pilot_script};
 use tamer_study::{
-    Durability, Event, Protocol, Provenance, Script, Session, VirtualClock, read_log, run_script,
+    Durability, Event, ParticipantData, Protocol, Provenance, Script, Session, VirtualClock,
+    read_log, run_script,
 };
 
 #[derive(Debug, Subcommand)]
@@ -26,8 +28,13 @@ pub enum StudyCommand {
     /// form answers), to try the protocol, the export and the analysis before recruiting.
     Pilot(PilotArgs),
     /// Write tidy CSV tables (participants, sessions, conditions, episodes, evaluations,
-    /// feedback, questionnaire items and scores, outcomes) from every session log.
+    /// feedback, questionnaire items and scores, outcomes) from every session log, with the
+    /// recordings of spoken feedback unless --without-recordings.
     Export(ExportArgs),
+    /// Delete every file of one participant (a withdrawal): their whole folder under the
+    /// data directory, i.e. the session log, its lock, torn-line copies and the audio
+    /// recordings. Refuses a session that is running; asks first unless --yes.
+    DeleteParticipant(DeleteArgs),
 }
 
 #[derive(Debug, Args)]
@@ -51,8 +58,9 @@ pub struct RunArgs {
     /// The participant id: letters, digits, '-' or '_' ending in a number, e.g. P07.
     #[arg(long)]
     participant: String,
-    /// Where session logs go: <DIR>/<protocol id>/<participant>/session.jsonl (the same
-    /// flag as `gui`, `study export` and `analyze`).
+    /// Where session logs go: <DIR>/<protocol id>/<participant>/session.jsonl, with each
+    /// utterance's audio in audio/ beside it unless the protocol's save_utterance_audio is
+    /// false (the same flag as `gui`, `study export` and `analyze`).
     #[arg(
         long,
         visible_alias = "data",
@@ -131,9 +139,31 @@ pub struct ExportArgs {
     /// The same, given without the flag.
     #[arg(value_name = "DATA_DIR", conflicts_with = "data_dir_flag")]
     data_dir: Option<PathBuf>,
-    /// Where the CSV files go (created if needed).
+    /// Where the CSV files go (created if needed). Each spoken feedback row's recording is
+    /// copied to OUT/audio/<protocol>/<participant>/ and named in feedback.csv's `audio`
+    /// column, so the folder stands alone.
     #[arg(long)]
     out: PathBuf,
+    /// Leave the participants' recordings out (a voice is personal data): no WAV is
+    /// copied and feedback.csv's `audio` column is empty, for sharing the tables.
+    #[arg(long)]
+    without_recordings: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct DeleteArgs {
+    /// The data directory the sessions wrote to (the --data-dir of `study run`).
+    #[arg(long, visible_alias = "data", value_name = "DIR")]
+    data_dir: PathBuf,
+    /// The protocol file, or its id (the folder under the data directory).
+    #[arg(long)]
+    protocol: String,
+    /// The participant id, e.g. P07.
+    #[arg(long)]
+    participant: String,
+    /// Delete without asking to confirm.
+    #[arg(long)]
+    yes: bool,
 }
 
 pub fn run(command: StudyCommand) -> anyhow::Result<()> {
@@ -143,6 +173,7 @@ pub fn run(command: StudyCommand) -> anyhow::Result<()> {
         StudyCommand::Resume(args) => session(args, true),
         StudyCommand::Pilot(args) => pilot(args),
         StudyCommand::Export(args) => export(args),
+        StudyCommand::DeleteParticipant(args) => delete_participant(args),
     }
 }
 
@@ -475,21 +506,31 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         .data_dir_flag
         .or(args.data_dir)
         .expect("clap requires one of the two");
-    export_logs(&data_dir, &args.out)
+    let recordings = match args.without_recordings {
+        true => Recordings::Exclude,
+        false => Recordings::Include,
+    };
+    export_logs(&data_dir, &args.out, recordings)
 }
 
 /// Writes the tidy tables of every session log under `data_dir` to `out` and says what
 /// it wrote (`study export`, and `analyze --data-dir` before its report).
-pub fn export_logs(data_dir: &Path, out: &Path) -> anyhow::Result<()> {
+pub fn export_logs(data_dir: &Path, out: &Path, recordings: Recordings) -> anyhow::Result<()> {
     if tamer_study::export::find_logs(data_dir)?.is_empty() {
         bail!(
             "no session logs under {} (expected <data-dir>/<protocol>/<participant>/session.jsonl)",
             data_dir.display()
         );
     }
-    let summary = tamer_study::export::export(data_dir, out)?;
+    let summary = tamer_study::export::export(data_dir, out, recordings)?;
     for (log, reason) in &summary.skipped {
         eprintln!("warning: left out {}: {reason}", log.display());
+    }
+    for wav in &summary.missing_recordings {
+        eprintln!(
+            "warning: {} is named by its log but missing; its rows' audio cell is empty",
+            wav.display()
+        );
     }
     println!(
         "{} session(s) from {}",
@@ -499,5 +540,48 @@ pub fn export_logs(data_dir: &Path, out: &Path) -> anyhow::Result<()> {
     for (path, rows) in &summary.tables {
         println!("  {:>7} rows  {}", rows, path.display());
     }
+    match recordings {
+        Recordings::Include => println!(
+            "  {:>7} recordings in {}",
+            summary.recordings,
+            out.join(tamer_study::recordings::AUDIO_DIR).display()
+        ),
+        Recordings::Exclude => println!("  recordings left out"),
+    }
+    Ok(())
+}
+
+/// Deletes one participant's folder after listing it, and asking unless `--yes`.
+fn delete_participant(args: DeleteArgs) -> anyhow::Result<()> {
+    let protocol_id = match Path::new(&args.protocol).is_file() {
+        true => Protocol::load(&args.protocol)?.id,
+        false => args.protocol.clone(),
+    };
+    let data = ParticipantData::open(&args.data_dir, &protocol_id, &args.participant)?;
+    let who = &args.participant;
+    println!(
+        "participant {who} of protocol {protocol_id}: {} file(s) in {}",
+        data.files().len(),
+        data.folder().display()
+    );
+    for file in data.files() {
+        println!("  {}", file.display());
+    }
+    if !args.yes {
+        use std::io::Write;
+        print!("Delete them for good? Type the participant id ({who}) to confirm: ");
+        std::io::stdout().flush()?;
+        let mut answer = String::new();
+        std::io::stdin().read_line(&mut answer)?;
+        if answer.trim() != who {
+            bail!("nothing deleted (the answer was not '{who}')");
+        }
+    }
+    let removed = data.delete()?;
+    println!(
+        "deleted {} file(s) of {who} and the folder; exports written before still hold \
+         their rows: export again",
+        removed.len()
+    );
     Ok(())
 }

@@ -133,6 +133,25 @@ pub enum StudyError {
         /// The participant in the log.
         found_participant: String,
     },
+    /// An export without recordings was asked for in a folder that holds an earlier
+    /// export's recordings: the folder would look shareable and still hold voices.
+    #[error(
+        "{}: an earlier export's recordings are there; an export without recordings must not \
+         sit beside them: remove that folder or choose another --out",
+        path.display()
+    )]
+    RecordingsInExport {
+        /// The export's `audio` folder.
+        path: PathBuf,
+    },
+    /// There is no data of that participant to delete.
+    #[error("no data of participant '{participant}' at {}", path.display())]
+    NoParticipantData {
+        /// The participant id.
+        participant: String,
+        /// Their folder, where it was looked for.
+        path: PathBuf,
+    },
     /// A questionnaire file or a submitted form was refused.
     #[error(transparent)]
     Questionnaire(#[from] tamer_questionnaires::QuestionnaireError),
