@@ -223,7 +223,7 @@ fn every_utterance_is_kept_as_a_wav_named_by_the_log_and_the_export_and_deleted_
     let other = dir.path().join("declined.json");
     std::fs::write(&other, serde_json::json!({"consent": false}).to_string()).unwrap();
     run("run", &protocol, &data, &other, "P02");
-    let before = wavs(&folder).len() + 2;
+    let before = files_under(&folder);
     let delete = |extra: &[&str], answer: &str| {
         let mut args = vec![
             "study",
@@ -256,7 +256,12 @@ fn every_utterance_is_kept_as_a_wav_named_by_the_log_and_the_export_and_deleted_
     let kept = delete(&[], "yes\n");
     assert!(!kept.status.success());
     assert!(String::from_utf8_lossy(&kept.stderr).contains("nothing deleted"));
-    assert_eq!(wavs(&folder).len() + 2, before);
+    assert_eq!(
+        files_under(&folder),
+        before,
+        "a refused deletion removes nothing"
+    );
+    assert_eq!(before, 9, "log, lock, diagnostics and six recordings");
     let gone = delete(&[], "P01\n");
     let stdout = String::from_utf8_lossy(&gone.stdout);
     assert!(
@@ -264,8 +269,9 @@ fn every_utterance_is_kept_as_a_wav_named_by_the_log_and_the_export_and_deleted_
         "{}",
         String::from_utf8_lossy(&gone.stderr)
     );
-    // The log, its lock and the six recordings, each listed.
-    assert!(stdout.contains("8 file(s)"), "{stdout}");
+    // The log, its lock, the diagnostics file and the six recordings, each listed.
+    assert!(stdout.contains("9 file(s)"), "{stdout}");
+    assert!(stdout.contains("tamer-lab.log"), "{stdout}");
     assert!(stdout.contains("nlp-"), "{stdout}");
     assert!(!folder.exists());
     assert!(
@@ -413,4 +419,16 @@ fn a_participant_whose_session_runs_cannot_be_deleted() {
         "{stderr}"
     );
     assert!(log.is_file(), "nothing was deleted");
+}
+
+/// Every file under `dir`, at any depth.
+fn files_under(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|entry| {
+            let path = entry.path();
+            if path.is_dir() { files_under(&path) } else { 1 }
+        })
+        .sum()
 }
