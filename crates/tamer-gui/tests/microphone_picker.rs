@@ -6,17 +6,17 @@
 //! silence), so the test needs no sound card; tests/live_microphone.rs picks a real sound
 //! server's device.
 
+mod common;
+
+use common::sync;
 use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
 use std::path::Path;
 use std::sync::Arc;
-use std::time::Duration;
 use tamer_gui::scene::SceneTarget;
 use tamer_gui::worker::MicState;
-use tamer_gui::{
-    AppConfig, Command, GuiApp, MachineSettings, ManualClock, Published, Worker, WorkerConfig,
-};
+use tamer_gui::{AppConfig, GuiApp, MachineSettings, ManualClock, Worker, WorkerConfig};
 use tamer_models::ModelsDir;
 use tamer_speech::TranscriberConfig;
 
@@ -50,17 +50,6 @@ fn harness(data: &Path, settings: &Path, device: Option<String>) -> Harness<'sta
     Harness::builder()
         .with_size(egui::vec2(1280.0, 720.0))
         .build_ui_state(|ui, app: &mut GuiApp| app.ui(ui), app)
-}
-
-fn sync(h: &mut Harness<'static, GuiApp>) -> Arc<Published> {
-    let seq = h.state_mut().worker_mut().send(Command::Tick);
-    let published = h
-        .state()
-        .worker()
-        .wait_for(seq, Duration::from_secs(30))
-        .expect("the worker answered within 30 s");
-    h.run_steps(2);
-    published
 }
 
 /// The device name the microphone picker shows.

@@ -20,43 +20,14 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use std::time::Duration;
 
+mod common;
+
+use common::{bounded, config};
 use proptest::prelude::*;
 use tamer_study::{
     Event, LogContents, Protocol, Record, Script, SessionLog, StudyError, read_log, run_session,
 };
-
-fn config(cases: u32) -> ProptestConfig {
-    // `default()` reads the PROPTEST_* environment variables.
-    let mut config = ProptestConfig::default();
-    if std::env::var_os("PROPTEST_CASES").is_none() {
-        config.cases = cases;
-    }
-    config.max_shrink_iters = 512;
-    // A failure prints its minimal case, which is kept as a regular test.
-    config.failure_persistence = None;
-    config
-}
-
-/// Runs `f` on a thread of its own and fails (rather than hang the suite) if it takes
-/// longer than 30 s; a panic in `f` is passed on.
-fn bounded<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
-    let (tx, rx) = std::sync::mpsc::channel();
-    let handle = std::thread::spawn(move || {
-        let _ = tx.send(f());
-    });
-    match rx.recv_timeout(Duration::from_secs(30)) {
-        Ok(value) => value,
-        Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => match handle.join() {
-            Err(panic) => std::panic::resume_unwind(panic),
-            Ok(()) => unreachable!("the thread sends before it ends"),
-        },
-        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
-            panic!("reading the log did not return within 30 s")
-        }
-    }
-}
 
 fn protocols_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols")

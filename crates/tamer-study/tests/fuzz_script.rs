@@ -18,7 +18,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-use common::mutate::{apply, apply_text, bounded, config, edit, text_edit};
+use common::mutate::{apply, apply_text, edit, text_edit};
+use common::{bounded, config};
 use proptest::prelude::*;
 use tamer_study::headless::ExperimenterName;
 use tamer_study::{Protocol, Script, ScriptError};
