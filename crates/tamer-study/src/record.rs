@@ -446,7 +446,9 @@ pub struct SessionLog {
     file: File,
     /// Locked for as long as the writer lives; dropping it releases the lock.
     _lock: File,
-    next_seq: u64,
+    /// The next record's `seq`; `None` once u64::MAX has been written (only a damaged log's
+    /// numbers get there), so no number is ever used twice.
+    next_seq: Option<u64>,
     durability: Durability,
     last_sync: std::time::Instant,
 }
@@ -597,7 +599,7 @@ impl SessionLog {
             path: path.to_owned(),
             file,
             _lock: lock,
-            next_seq: 0,
+            next_seq: Some(0),
             durability: Durability::EveryEvent,
             last_sync: std::time::Instant::now(),
         })
@@ -656,7 +658,7 @@ impl SessionLog {
                 path: path.to_owned(),
                 file,
                 _lock: lock,
-                next_seq,
+                next_seq: Some(next_seq),
                 durability: Durability::EveryEvent,
                 last_sync: std::time::Instant::now(),
             },
@@ -686,8 +688,9 @@ impl SessionLog {
         let wall = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0.0, |d| d.as_secs_f64());
+        let seq = self.next_seq()?;
         let record = Record {
-            seq: self.next_seq,
+            seq,
             time,
             wall,
             event,
@@ -700,7 +703,7 @@ impl SessionLog {
                 path: self.path.clone(),
                 source,
             })?;
-        self.next_seq += 1;
+        self.next_seq = seq.checked_add(1);
         let due = match self.durability {
             Durability::EveryEvent => true,
             Durability::Grouped { max_wait } => self.last_sync.elapsed() >= max_wait,
@@ -717,9 +720,16 @@ impl SessionLog {
     }
 
     /// The sequence number the next record gets: names the files a record refers to
-    /// (an utterance's WAV) before the record is written.
-    pub fn next_seq(&self) -> u64 {
-        self.next_seq
+    /// (an utterance's WAV) before the record is written. An error once the numbers are used
+    /// up (a damaged log resumed at u64::MAX - 1).
+    pub fn next_seq(&self) -> Result<u64, StudyError> {
+        self.next_seq.ok_or_else(|| StudyError::Io {
+            path: self.path.clone(),
+            source: std::io::Error::other(
+                "the log's sequence numbers are used up (its last seq is u64::MAX); the log \
+                 is damaged: restore it from a backup",
+            ),
+        })
     }
 }
 
@@ -992,6 +1002,36 @@ mod tests {
             other => panic!("{other:?}"),
         }
         assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+    }
+
+    /// Found by `tests/fuzz_log.rs` in a debug build: a log resumed at seq u64::MAX - 1
+    /// wrote u64::MAX, then overflowed counting on. The last number is written once and the
+    /// next append is refused, the log keeping every number once.
+    #[test]
+    fn the_last_sequence_number_is_written_once_and_then_appends_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = log_path(dir.path(), "demo", "P01");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        let text = format!(
+            "{{\"seq\":{},\"time\":1.0,\"event\":\"key\",\"key\":\"ArrowUp\"}}\n",
+            u64::MAX - 1
+        );
+        std::fs::write(&path, &text).unwrap();
+        let (mut log, _, _) = SessionLog::resume(&path).unwrap();
+        assert_eq!(
+            log.append(2.0, Event::SessionAborted).unwrap().seq,
+            u64::MAX
+        );
+        let err = log.append(3.0, Event::SessionAborted).unwrap_err();
+        let message = crate::error_text(&err);
+        assert!(message.contains("used up"), "{message}");
+        let seqs: Vec<u64> = read_log(&path)
+            .unwrap()
+            .records
+            .iter()
+            .map(|r| r.seq)
+            .collect();
+        assert_eq!(seqs, [u64::MAX - 1, u64::MAX]);
     }
 
     #[test]

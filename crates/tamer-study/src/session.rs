@@ -1243,7 +1243,7 @@ impl Session {
             (_, Some(r)) => Some(crate::recordings::save(
                 self.log.path(),
                 block,
-                self.log.next_seq(),
+                self.log.next_seq()?,
                 r,
             )?),
         };
