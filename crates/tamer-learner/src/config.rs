@@ -424,6 +424,25 @@ impl LearnerConfig {
                 "is 0; every hidden layer needs at least one unit",
             ));
         }
+        if n.hidden_layers.len() > MAX_HIDDEN_LAYERS {
+            return Err(LearnerError::invalid(
+                "network.hidden_layers",
+                format!(
+                    "has {} layers; at most {MAX_HIDDEN_LAYERS} train between two steps",
+                    n.hidden_layers.len()
+                ),
+            ));
+        }
+        if let Some(i) = n.hidden_layers.iter().position(|&w| w > MAX_HIDDEN_WIDTH) {
+            return Err(LearnerError::invalid(
+                &format!("network.hidden_layers[{i}]"),
+                format!(
+                    "is {}; at most {MAX_HIDDEN_WIDTH} units per layer (a typo's extra digits \
+                     would make an update outlast the step it belongs to)",
+                    n.hidden_layers[i]
+                ),
+            ));
+        }
         positive("network.learning_rate", n.learning_rate)?;
 
         let c = &self.credit;
@@ -433,6 +452,7 @@ impl LearnerConfig {
                 "is 0; the window must hold at least one state-action pair",
             ));
         }
+        at_most("credit.steps", c.steps, MAX_CREDIT_STEPS)?;
         if let Some(w) = c.step_weight {
             positive("credit.step_weight", w)?;
         }
@@ -463,6 +483,8 @@ impl LearnerConfig {
                 "is 0; use at least 1",
             ));
         }
+        at_most("replay.batch_size", r.batch_size, MAX_BATCH_SIZE)?;
+        at_most("replay.capacity", r.capacity, MAX_REPLAY_CAPACITY)?;
         if r.capacity < r.batch_size {
             return Err(LearnerError::invalid(
                 "replay.capacity",
@@ -475,6 +497,11 @@ impl LearnerConfig {
 
         let z = &self.noise;
         non_negative("noise.c", z.c)?;
+        at_most(
+            "noise.artificial_states",
+            z.artificial_states,
+            MAX_ARTIFICIAL_STATES,
+        )?;
         unit_interval("noise.min_std_fraction", z.min_std_fraction)?;
 
         let t = &self.target;
@@ -527,6 +554,34 @@ impl LearnerConfig {
         unit_interval("exploration_epsilon", self.exploration_epsilon)?;
         unit_interval("evaluation_average_tau", self.evaluation_average_tau)
     }
+}
+
+// Upper bounds on sizes, so that a typo in a protocol (an extra digit or three) is refused at
+// load with the field's name rather than exhausting memory or stalling the session when the
+// learner is built. Each is far above any setting that trains in a session's time.
+
+/// Hidden layers per network.
+pub const MAX_HIDDEN_LAYERS: usize = 16;
+/// Units per hidden layer.
+pub const MAX_HIDDEN_WIDTH: usize = 4096;
+/// State-action pairs in the credit window (100 s of steps at 10 Hz).
+pub const MAX_CREDIT_STEPS: usize = 1000;
+/// Samples per replay update.
+pub const MAX_BATCH_SIZE: usize = 4096;
+/// Feedback samples kept for replay (a whole study's feedback fits many times over).
+pub const MAX_REPLAY_CAPACITY: usize = 1_000_000;
+/// Artificial states per credited state (Eq. 1's k).
+pub const MAX_ARTIFICIAL_STATES: usize = 1000;
+
+/// Refuses `value` above `max`, naming `field`.
+fn at_most(field: &str, value: usize, max: usize) -> Result<(), LearnerError> {
+    if value > max {
+        return Err(LearnerError::invalid(
+            field,
+            format!("is {value}; at most {max} (see tamer_learner::config's MAX_ constants)"),
+        ));
+    }
+    Ok(())
 }
 
 fn positive(field: &str, value: f64) -> Result<(), LearnerError> {
@@ -809,6 +864,21 @@ mod tests {
             (|c| c.advice.follow_radius = -1.0, "advice.follow_radius"),
             (|c| c.advice.advised_label = 3.0, "advice.advised_label"),
             (|c| c.advice.other_label = 1.0, "advice.advised_label"),
+            (
+                |c| c.network.hidden_layers = vec![64, 6_400_000],
+                "network.hidden_layers[1]",
+            ),
+            (
+                |c| c.network.hidden_layers = vec![8; 17],
+                "network.hidden_layers",
+            ),
+            (|c| c.credit.steps = 1001, "credit.steps"),
+            (|c| c.replay.batch_size = 4097, "replay.batch_size"),
+            (|c| c.replay.capacity = 1_000_001, "replay.capacity"),
+            (
+                |c| c.noise.artificial_states = 1001,
+                "noise.artificial_states",
+            ),
         ];
         for (break_it, field) in cases {
             let mut config = LearnerConfig::nlp();
