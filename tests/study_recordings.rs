@@ -105,19 +105,6 @@ fn rows(path: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
         .collect()
 }
 
-fn export(data: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec![
-        "study",
-        "export",
-        "--data-dir",
-        data.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend(extra);
-    tamer_lab(&args)
-}
-
 #[test]
 fn every_utterance_is_kept_as_a_wav_named_by_the_log_and_the_export_and_deleted_with_its_participant()
  {
@@ -152,7 +139,7 @@ fn every_utterance_is_kept_as_a_wav_named_by_the_log_and_the_export_and_deleted_
 
     // The export copies them and names them in feedback.csv; keys have no audio.
     let out = dir.path().join("export");
-    let done = export(&data, &out, &[]);
+    let done = study_export(&data, &out, &[]);
     assert!(
         done.status.success(),
         "{}",
@@ -203,7 +190,7 @@ fn every_utterance_is_kept_as_a_wav_named_by_the_log_and_the_export_and_deleted_
 
     // Without recordings: the same rows, every audio cell empty, not one WAV.
     let shared = dir.path().join("shared");
-    let done = export(&data, &shared, &["--without-recordings"]);
+    let done = study_export(&data, &shared, &["--without-recordings"]);
     assert!(
         done.status.success(),
         "{}",
@@ -214,7 +201,7 @@ fn every_utterance_is_kept_as_a_wav_named_by_the_log_and_the_export_and_deleted_
     assert!(bare.iter().all(|r| r["audio"].is_empty()));
     assert!(wavs(&shared).is_empty());
     // Nor beside an earlier export's recordings, where the folder would still hold voices.
-    let refused = export(&data, &out, &["--without-recordings"]);
+    let refused = study_export(&data, &out, &["--without-recordings"]);
     assert!(!refused.status.success());
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(stderr.contains("earlier export's recordings"), "{stderr}");
@@ -296,7 +283,7 @@ fn a_protocol_that_keeps_no_audio_writes_none_and_the_export_has_empty_audio_cel
     assert!(utterances(&log).iter().all(|r| r.get("audio").is_none()));
     assert!(!data.join("short/P01/audio").exists());
     let out = dir.path().join("export");
-    assert!(export(&data, &out, &[]).status.success());
+    assert!(study_export(&data, &out, &[]).status.success());
     let feedback = rows(&out.join("feedback.csv"));
     assert!(feedback.iter().any(|r| r["source"] == "speech"));
     assert!(feedback.iter().all(|r| r["audio"].is_empty()));
@@ -347,7 +334,7 @@ fn a_resume_after_a_crash_between_a_wav_and_its_record_keeps_the_wav_and_carries
     assert_eq!(wavs(&folder.join("audio")).len(), named.len() + 1);
     // The export names only what the log names.
     let out = dir.path().join("export");
-    assert!(export(&data, &out, &[]).status.success());
+    assert!(study_export(&data, &out, &[]).status.success());
     let cells: Vec<String> = rows(&out.join("feedback.csv"))
         .into_iter()
         .filter(|r| r["source"] == "speech")

@@ -94,16 +94,28 @@ pub fn tamer_lab_ok(args: &[&str]) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
-/// `tamer-lab study export --data-dir DATA --out OUT`, which must succeed; its stdout.
-pub fn study_export_ok(data: &Path, out: &Path) -> String {
-    tamer_lab_ok(&[
+/// The arguments of `tamer-lab study export --data-dir DATA --out OUT EXTRA...`.
+fn export_args<'a>(data: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
         "study",
         "export",
         "--data-dir",
         data.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-    ])
+    ];
+    args.extend(extra);
+    args
+}
+
+/// `tamer-lab study export --data-dir DATA --out OUT EXTRA...`, as it ended.
+pub fn study_export(data: &Path, out: &Path, extra: &[&str]) -> Output {
+    tamer_lab(&export_args(data, out, extra))
+}
+
+/// `tamer-lab study export --data-dir DATA --out OUT`, which must succeed; its stdout.
+pub fn study_export_ok(data: &Path, out: &Path) -> String {
+    tamer_lab_ok(&export_args(data, out, &[]))
 }
 
 /// Every line of a session log as JSON.
