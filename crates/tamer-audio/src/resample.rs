@@ -38,9 +38,6 @@ impl StreamResampler {
             rate: input_rate,
             reason,
         };
-        if input_rate == 0 {
-            return Err(error("the sample rate is zero".into()));
-        }
         if !INPUT_RATES.contains(&input_rate) {
             return Err(error(format!(
                 "supported input rates are {} to {} Hz",

@@ -88,9 +88,6 @@ pub(crate) fn read_wav(path: &Path) -> Result<RawWav, AudioError> {
     // Past opening, every failure (short read included) means the contents are not a good WAV.
     let reader = WavReader::new(std::io::BufReader::new(file)).map_err(|e| invalid(describe(e)))?;
     let spec = reader.spec();
-    if spec.sample_rate == 0 {
-        return Err(invalid("the header gives a sample rate of 0 Hz".into()));
-    }
     if !INPUT_RATES.contains(&spec.sample_rate) {
         return Err(invalid(format!(
             "the header gives a sample rate of {} Hz; supported are {} to {} Hz",
