@@ -134,10 +134,6 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
         .bench_frames
         .is_none()
         .then(MachineSettings::default_path);
-    let microphone_device = args.microphone.clone().or_else(|| {
-        let saved = settings.as_deref().map(MachineSettings::load)?;
-        saved.ok()?.microphone
-    });
     let report = run_window(WindowOptions {
         protocol_dir,
         protocol: Some(protocol),
@@ -146,7 +142,7 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
         build: super::build(),
         test_recording: args.test_recording.is_file().then_some(args.test_recording),
         microphone: !args.no_microphone && args.bench_frames.is_none(),
-        microphone_device,
+        microphone_device: args.microphone.clone(),
         settings,
         speech: !args.no_speech && args.bench_frames.is_none(),
         auto_start: participant.map(|p| (p, args.resume)),

@@ -48,6 +48,8 @@ pub struct AppConfig {
     pub test_recording: Option<PathBuf>,
     /// Where the start screen remembers the picked microphone (`None`: not remembered).
     pub settings: Option<PathBuf>,
+    /// Why the saved settings could not be read, for the start screen to say.
+    pub settings_error: Option<String>,
     /// The render pass the scene is painted into.
     pub target: SceneTarget,
 }
@@ -65,6 +67,7 @@ impl GuiApp {
                 config.models,
                 config.test_recording,
                 config.settings,
+                config.settings_error,
             ),
             form: Form::default(),
             training: TrainingScreen::new(config.target),

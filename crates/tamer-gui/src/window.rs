@@ -10,6 +10,7 @@ use crate::app::{AppConfig, GuiApp};
 use crate::recording::Recording;
 use crate::scene::SceneTarget;
 use crate::screens::replay::ReplayApp;
+use crate::settings::MachineSettings;
 use crate::worker::{SharedClock, Worker, WorkerConfig};
 use anyhow::Context as _;
 use egui::ViewportId;
@@ -55,7 +56,8 @@ pub struct WindowOptions {
     pub test_recording: Option<PathBuf>,
     /// Open the microphone.
     pub microphone: bool,
-    /// The input device to open ([`tamer_audio::InputDevice::id`]; `None`: the default).
+    /// The input device to open ([`tamer_audio::InputDevice::id`]), over the one saved in
+    /// `settings`; `None`: the saved pick, else the system's default.
     pub microphone_device: Option<String>,
     /// Where the start screen remembers a picked microphone (`None`: not remembered).
     pub settings: Option<PathBuf>,
@@ -355,13 +357,20 @@ impl Runner {
         transcriber: TranscriberConfig,
     ) -> GuiApp {
         let o = &self.options;
+        // The saved settings, read once: the worker opens their microphone, and the start
+        // screen says if they could not be read.
+        let (saved, settings_error) = match o.settings.as_deref().map(MachineSettings::load) {
+            Some(Ok(saved)) => (saved, None),
+            Some(Err(e)) => (MachineSettings::default(), Some(e)),
+            None => (MachineSettings::default(), None),
+        };
         let clock: SharedClock = Arc::new(SystemClock::new());
         let worker = Worker::spawn(WorkerConfig {
             clock,
             models: o.models.clone(),
             build: o.build.clone(),
             microphone: o.microphone,
-            microphone_device: o.microphone_device.clone(),
+            microphone_device: o.microphone_device.clone().or(saved.microphone),
             speech: o.speech,
             transcriber,
             repaint: Some(ctx.clone()),
@@ -374,6 +383,7 @@ impl Runner {
                 models: o.models.clone(),
                 test_recording: o.test_recording.clone(),
                 settings: o.settings.clone(),
+                settings_error,
                 target,
             },
             worker,

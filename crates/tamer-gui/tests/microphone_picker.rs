@@ -43,6 +43,7 @@ fn harness(data: &Path, settings: &Path, device: Option<String>) -> Harness<'sta
             models: ModelsDir::resolve(None),
             test_recording: None,
             settings: Some(settings.to_owned()),
+            settings_error: None,
             target: SceneTarget::egui_default(wgpu::TextureFormat::Rgba8Unorm),
         },
         worker,

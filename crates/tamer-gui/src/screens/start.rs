@@ -72,7 +72,8 @@ pub struct StartScreen {
 
 impl StartScreen {
     /// The screen on `protocol_dir`'s protocols, `protocol` selected, the first free id typed;
-    /// microphone picks are saved to `settings` (see [`crate::settings`]).
+    /// microphone picks are saved to `settings` (see [`crate::settings`]), and
+    /// `settings_error` says why the saved ones could not be read.
     pub fn new(
         protocol_dir: &Path,
         protocol: Option<&Path>,
@@ -80,6 +81,7 @@ impl StartScreen {
         models: ModelsDir,
         test_recording: Option<PathBuf>,
         settings: Option<PathBuf>,
+        settings_error: Option<String>,
     ) -> Self {
         let protocols = find_protocols(protocol_dir);
         let wanted = protocol.and_then(|p| std::fs::canonicalize(p).ok());
@@ -95,10 +97,8 @@ impl StartScreen {
             missing_models: missing_models(&models),
             models,
             test_recording,
-            settings_error: settings
-                .as_deref()
-                .and_then(|p| MachineSettings::load(p).err()),
             settings,
+            settings_error,
         };
         screen.participant = screen.next_free_participant();
         screen

@@ -40,6 +40,7 @@ pub fn harness(
             models: ModelsDir::resolve(None),
             test_recording: None,
             settings: None,
+            settings_error: None,
             target: SceneTarget::egui_default(wgpu::TextureFormat::Rgba8Unorm),
         },
         worker,
