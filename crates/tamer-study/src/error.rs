@@ -1,7 +1,7 @@
 //! What can go wrong in a study session; each error names the file, field or input at fault.
 //! An error with a cause returns it from `source()` and leaves its text out of its own
 //! message, so a printed chain (anyhow's `{:#}`) says each reason once.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Errors of the study engine.
 #[derive(Debug, thiserror::Error)]
@@ -164,4 +164,13 @@ pub enum StudyError {
     /// The training loop stopped (the learner or the environment refused an input).
     #[error(transparent)]
     Training(#[from] tamer_training::TrainingError),
+}
+
+impl StudyError {
+    /// A [`StudyError::Io`] at `path`, for `map_err`:
+    /// `std::fs::remove_file(p).map_err(StudyError::io(p))`.
+    pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StudyError + use<> {
+        let path = path.to_owned();
+        move |source| StudyError::Io { path, source }
+    }
 }

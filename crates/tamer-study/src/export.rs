@@ -66,18 +66,17 @@ pub struct ExportSummary {
 
 /// The session logs under a data directory, sorted: `<data>/<protocol>/<participant>/session.jsonl`.
 pub fn find_logs(data_dir: &Path) -> Result<Vec<PathBuf>, StudyError> {
-    let io = |path: &Path| {
-        let path = path.to_owned();
-        move |source| StudyError::Io { path, source }
-    };
     let mut logs = Vec::new();
-    for protocol in std::fs::read_dir(data_dir).map_err(io(data_dir))? {
-        let protocol = protocol.map_err(io(data_dir))?.path();
+    for protocol in std::fs::read_dir(data_dir).map_err(StudyError::io(data_dir))? {
+        let protocol = protocol.map_err(StudyError::io(data_dir))?.path();
         if !protocol.is_dir() {
             continue;
         }
-        for participant in std::fs::read_dir(&protocol).map_err(io(&protocol))? {
-            let log = participant.map_err(io(&protocol))?.path().join(LOG_FILE);
+        for participant in std::fs::read_dir(&protocol).map_err(StudyError::io(&protocol))? {
+            let log = participant
+                .map_err(StudyError::io(&protocol))?
+                .path()
+                .join(LOG_FILE);
             if log.is_file() {
                 logs.push(log);
             }
@@ -198,10 +197,6 @@ impl RecordingCopier {
             .join(protocol.unwrap_or_default())
             .join(participant.file_name().unwrap_or_default())
             .join(name);
-        let io = |path: &Path| {
-            let path = path.to_owned();
-            move |source| StudyError::Io { path, source }
-        };
         if !source.is_file() {
             self.missing.push(source);
             return Ok(String::new());
@@ -209,8 +204,8 @@ impl RecordingCopier {
         let target = self.out.join(&cell);
         if self.copied.insert(target.clone()) {
             let folder = target.parent().expect("under out");
-            std::fs::create_dir_all(folder).map_err(io(folder))?;
-            std::fs::copy(&source, &target).map_err(io(&target))?;
+            std::fs::create_dir_all(folder).map_err(StudyError::io(folder))?;
+            std::fs::copy(&source, &target).map_err(StudyError::io(&target))?;
         }
         Ok(cell.to_string_lossy().replace('\\', "/"))
     }

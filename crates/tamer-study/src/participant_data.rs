@@ -13,6 +13,8 @@ use std::path::{Path, PathBuf};
 pub struct ParticipantData {
     folder: PathBuf,
     files: Vec<PathBuf>,
+    /// The folders under it (`audio/`), deepest first, so each is empty when its turn comes.
+    subfolders: Vec<PathBuf>,
     /// Held until the folder is gone, so no session starts or resumes meanwhile.
     _lock: File,
 }
@@ -39,12 +41,14 @@ impl ParticipantData {
             });
         }
         let lock = lock_log(&folder.join(LOG_FILE))?;
-        let mut files = Vec::new();
-        list(&folder, &mut files)?;
+        let (mut files, mut subfolders) = (Vec::new(), Vec::new());
+        walk(&folder, &mut files, &mut subfolders)?;
         files.sort();
+        subfolders.sort_by_key(|f| std::cmp::Reverse(f.components().count()));
         Ok(Self {
             folder,
             files,
+            subfolders,
             _lock: lock,
         })
     }
@@ -62,33 +66,31 @@ impl ParticipantData {
     /// Removes every file and then the folder; returns the files removed. The lock file
     /// goes last, so the folder stays locked until nothing else of it is left.
     pub fn delete(self) -> Result<Vec<PathBuf>, StudyError> {
-        let io = |path: &Path| {
-            let path = path.to_owned();
-            move |source| StudyError::Io { path, source }
-        };
         let lock = self.folder.join(LOCK_FILE);
         for file in self.files.iter().filter(|f| **f != lock) {
-            std::fs::remove_file(file).map_err(io(file))?;
+            std::fs::remove_file(file).map_err(StudyError::io(file))?;
         }
-        let mut folders = Vec::new();
-        subfolders(&self.folder, &mut folders)?;
-        // Deepest first, so each is empty when its turn comes.
-        folders.sort_by_key(|f| std::cmp::Reverse(f.components().count()));
-        for folder in &folders {
-            std::fs::remove_dir(folder).map_err(io(folder))?;
+        for folder in &self.subfolders {
+            std::fs::remove_dir(folder).map_err(StudyError::io(folder))?;
         }
-        std::fs::remove_file(&lock).map_err(io(&lock))?;
-        std::fs::remove_dir(&self.folder).map_err(io(&self.folder))?;
+        std::fs::remove_file(&lock).map_err(StudyError::io(&lock))?;
+        std::fs::remove_dir(&self.folder).map_err(StudyError::io(&self.folder))?;
         Ok(self.files)
     }
 }
 
-/// Every file under `dir`, a link counted as a file (deleted, never followed).
-fn list(dir: &Path, files: &mut Vec<PathBuf>) -> Result<(), StudyError> {
+/// Every file and every folder under `dir`, a link counted as a file (deleted, never
+/// followed).
+fn walk(
+    dir: &Path,
+    files: &mut Vec<PathBuf>,
+    folders: &mut Vec<PathBuf>,
+) -> Result<(), StudyError> {
     for entry in read_dir(dir)? {
         let path = entry.path();
         if is_folder(&path)? {
-            list(&path, files)?;
+            walk(&path, files, folders)?;
+            folders.push(path);
         } else {
             files.push(path);
         }
@@ -96,36 +98,17 @@ fn list(dir: &Path, files: &mut Vec<PathBuf>) -> Result<(), StudyError> {
     Ok(())
 }
 
-/// Every folder under `dir`.
-fn subfolders(dir: &Path, folders: &mut Vec<PathBuf>) -> Result<(), StudyError> {
-    for entry in read_dir(dir)? {
-        let path = entry.path();
-        if is_folder(&path)? {
-            subfolders(&path, folders)?;
-            folders.push(path);
-        }
-    }
-    Ok(())
-}
-
 fn read_dir(dir: &Path) -> Result<Vec<std::fs::DirEntry>, StudyError> {
-    let io = |source| StudyError::Io {
-        path: dir.to_owned(),
-        source,
-    };
     std::fs::read_dir(dir)
-        .map_err(io)?
+        .map_err(StudyError::io(dir))?
         .collect::<Result<_, _>>()
-        .map_err(io)
+        .map_err(StudyError::io(dir))
 }
 
 fn is_folder(path: &Path) -> Result<bool, StudyError> {
     std::fs::symlink_metadata(path)
         .map(|m| m.is_dir())
-        .map_err(|source| StudyError::Io {
-            path: path.to_owned(),
-            source,
-        })
+        .map_err(StudyError::io(path))
 }
 
 #[cfg(test)]

@@ -534,10 +534,6 @@ fn set_torn_tail_aside(path: &Path, contents: &LogContents) -> Result<(), StudyE
     let Some(tail) = &contents.torn_tail else {
         return Ok(());
     };
-    let io = |path: &Path| {
-        let path = path.to_owned();
-        move |source| StudyError::Io { path, source }
-    };
     let mut aside;
     let mut attempt = 1;
     loop {
@@ -548,7 +544,7 @@ fn set_torn_tail_aside(path: &Path, contents: &LogContents) -> Result<(), StudyE
         aside = path.with_file_name(name);
         match std::fs::read(&aside) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => break,
-            Err(source) => return Err(io(&aside)(source)),
+            Err(source) => return Err(StudyError::io(&aside)(source)),
             Ok(kept) if tail.starts_with(&kept) => break,
             Ok(_) => attempt += 1,
         }
@@ -556,14 +552,14 @@ fn set_torn_tail_aside(path: &Path, contents: &LogContents) -> Result<(), StudyE
     // Whatever the file holds is a prefix of the tail, which is still in the log.
     std::fs::write(&aside, tail)
         .and_then(|()| File::open(&aside)?.sync_all())
-        .map_err(io(&aside))?;
+        .map_err(StudyError::io(&aside))?;
     let f = OpenOptions::new()
         .write(true)
         .open(path)
-        .map_err(io(path))?;
+        .map_err(StudyError::io(path))?;
     f.set_len(contents.valid_len)
         .and_then(|()| f.sync_all())
-        .map_err(io(path))
+        .map_err(StudyError::io(path))
 }
 
 impl SessionLog {

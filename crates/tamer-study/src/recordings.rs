@@ -69,12 +69,8 @@ pub(crate) fn save(
 ) -> Result<String, StudyError> {
     let participant = log.parent().unwrap_or(Path::new("."));
     let dir = participant.join(AUDIO_DIR);
-    let io = |path: &Path| {
-        let path = path.to_owned();
-        move |source| StudyError::Io { path, source }
-    };
     let created = !dir.is_dir();
-    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    std::fs::create_dir_all(&dir).map_err(StudyError::io(&dir))?;
     let stem = format!("{block}-{seq:06}");
     let name = (1..)
         .map(|n| match n {
@@ -88,8 +84,8 @@ pub(crate) fn save(
     let bytes = tamer_audio::wav_bytes(recording.speech());
     File::create(&part)
         .and_then(|mut f| f.write_all(&bytes).and_then(|()| f.sync_all()))
-        .map_err(io(&part))?;
-    std::fs::rename(&part, &path).map_err(io(&path))?;
+        .map_err(StudyError::io(&part))?;
+    std::fs::rename(&part, &path).map_err(StudyError::io(&path))?;
     sync_dir(&dir)?;
     if created {
         sync_dir(participant)?;
@@ -103,10 +99,7 @@ fn sync_dir(dir: &Path) -> Result<(), StudyError> {
     if cfg!(unix) {
         File::open(dir)
             .and_then(|d| d.sync_all())
-            .map_err(|source| StudyError::Io {
-                path: dir.to_owned(),
-                source,
-            })?;
+            .map_err(StudyError::io(dir))?;
     }
     Ok(())
 }
