@@ -3,10 +3,12 @@
 # errors, then every test of every crate (unit, integration and end-to-end).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# With every optional feature (LSL markers), so its code is linted and tested too.
+export TAMER_LAB_FEATURES=lsl
 scripts/setup.sh debug
 echo "== cargo fmt --check"
 cargo fmt --all --check
 echo "== cargo clippy"
-cargo clippy --locked --workspace --all-targets -- -D warnings
+cargo clippy --locked --workspace --all-targets --features tamer-lab/lsl -- -D warnings
 echo "== cargo test"
-cargo test --locked --workspace
+cargo test --locked --workspace --features tamer-lab/lsl

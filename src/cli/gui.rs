@@ -61,6 +61,8 @@ pub struct GuiArgs {
     /// Window size in points, WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     size: [f64; 2],
+    #[command(flatten)]
+    markers: super::markers::MarkerArgs,
 }
 
 pub(crate) fn parse_size(s: &str) -> Result<[f64; 2], String> {
@@ -96,6 +98,7 @@ impl Default for GuiArgs {
             bench_frames: None,
             dashboard: false,
             size: [1280.0, 720.0],
+            markers: Default::default(),
         }
     }
 }
@@ -134,6 +137,7 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
         .bench_frames
         .is_none()
         .then(MachineSettings::default_path);
+    let markers = args.markers.open()?;
     let report = run_window(WindowOptions {
         protocol_dir,
         protocol: Some(protocol),
@@ -153,6 +157,7 @@ pub fn run(args: GuiArgs) -> anyhow::Result<()> {
         bench_frames: args.bench_frames,
         size: args.size,
         replay: None,
+        markers,
     })?;
     if let Some(report) = report {
         println!("{report}");

@@ -5,6 +5,7 @@ mod analyze;
 mod env;
 mod gui;
 mod listen;
+mod markers;
 mod models;
 mod replay;
 mod score;

@@ -69,6 +69,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 .play
                 .map(|s| s.parse().expect("clap checked the speed")),
         }),
+        markers: None,
     })?;
     Ok(())
 }

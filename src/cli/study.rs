@@ -90,6 +90,8 @@ pub struct RunArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    markers: super::markers::MarkerArgs,
 }
 
 #[derive(Debug, Args)]
@@ -220,6 +222,7 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
     let script = Script::load(script_path, &protocol)?;
     let mut speech = speech_for(&script, args.models_dir.clone())?;
     let provenance = headless_provenance(&protocol, &script, args.models_dir.clone());
+    let markers = args.markers.open()?;
     let mut clock = VirtualClock::default();
     let mut session = if resume {
         Session::resume_recorded(
@@ -229,6 +232,7 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
             &clock,
             args.accept_protocol_change,
             provenance,
+            markers,
         )?
     } else {
         if args.accept_protocol_change {
@@ -240,6 +244,7 @@ fn session(args: RunArgs, resume: bool) -> anyhow::Result<()> {
             &args.participant,
             &clock,
             provenance,
+            markers,
         )?
     };
     if !args.fsync_every_event {
@@ -345,6 +350,7 @@ fn pilot(args: PilotArgs) -> anyhow::Result<()> {
             &participant,
             &clock,
             provenance,
+            None,
         )?;
         session.set_durability(Durability::Grouped {
             max_wait: std::time::Duration::from_millis(100),

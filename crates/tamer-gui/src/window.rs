@@ -81,6 +81,8 @@ pub struct WindowOptions {
     pub size: [f64; 2],
     /// Show a recorded session in the replay viewer instead of the study screens.
     pub replay: Option<ReplayOptions>,
+    /// Where every session's markers go (Lab Streaming Layer); `None`: no markers.
+    pub markers: Option<std::sync::Arc<dyn tamer_study::MarkerSink>>,
 }
 
 /// What the replay viewer opens on.
@@ -374,6 +376,7 @@ impl Runner {
             speech: o.speech,
             transcriber,
             repaint: Some(ctx.clone()),
+            markers: o.markers.clone(),
         });
         let mut app = GuiApp::new(
             AppConfig {

@@ -22,8 +22,8 @@ use tamer_learner::Condition;
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, SpokenFeedback, TranscriberConfig};
 use tamer_study::{
-    AudioSource, Build, Clock, Event, Input, MicrophoneMode, Protocol, Provenance, Record,
-    Recording, Session, UtteranceEvent, VirtualClock, read_log, step, utterance_event,
+    AudioSource, Build, Clock, Event, Input, MarkerSink, MicrophoneMode, Protocol, Provenance,
+    Record, Recording, Session, UtteranceEvent, VirtualClock, read_log, step, utterance_event,
 };
 
 /// The session clock, shared by the worker, the microphone and (in tests) the test itself.
@@ -71,6 +71,9 @@ pub struct WorkerConfig {
     pub transcriber: TranscriberConfig,
     /// Told to repaint whenever a new state is published.
     pub repaint: Option<egui::Context>,
+    /// Where every session's markers go (Lab Streaming Layer, `gui --lsl`); `None`: no
+    /// markers.
+    pub markers: Option<Arc<dyn MarkerSink>>,
 }
 
 /// What to start: a protocol file, a participant and the data folder.
@@ -584,6 +587,7 @@ impl State {
                 &*clock,
                 false,
                 provenance,
+                self.config.markers.clone(),
             )
         } else {
             Session::start_recorded(
@@ -592,6 +596,7 @@ impl State {
                 &request.participant,
                 &*clock,
                 provenance,
+                self.config.markers.clone(),
             )
         };
         match result {

@@ -34,6 +34,7 @@ fn harness(data: &Path, settings: &Path, device: Option<String>) -> Harness<'sta
         speech: false,
         transcriber: TranscriberConfig::default(),
         repaint: None,
+        markers: None,
     });
     let app = GuiApp::new(
         AppConfig {

@@ -25,6 +25,7 @@ fn bench(c: &mut Criterion) {
                     "P01",
                     &clock,
                     provenance,
+                    None,
                 )
                 .unwrap();
                 drop(session);

@@ -288,6 +288,15 @@ fn tables() -> Vec<Fixed> {
                     "The rate that input delivered, before resampling to Whisper's 16 kHz; empty when there was none.",
                 )
                 .unit("Hz"),
+                text(
+                    "lsl_stream",
+                    "The Lab Streaming Layer marker stream the session last ran with (`--lsl`): its name; empty when it sent no markers.",
+                ),
+                number(
+                    "lsl_clock_offset",
+                    "LSL's clock minus the session clock when that run attached the stream: a marker at session time t is stamped t + lsl_clock_offset; empty without markers.",
+                )
+                .unit("seconds"),
             ],
         },
         Fixed {

@@ -254,6 +254,8 @@ pub fn export(
             "models",
             "audio_device",
             "audio_sample_rate",
+            "lsl_stream",
+            "lsl_clock_offset",
         ],
     );
     let mut conditions = Table::new(
@@ -646,6 +648,13 @@ pub fn export(
                 .and_then(|r| r.audio.as_ref())
                 .map(|a| a.sample_rate.to_string())
                 .unwrap_or_default(),
+            ran_with
+                .and_then(|r| r.markers.as_ref())
+                .map(|m| m.name.clone())
+                .unwrap_or_default(),
+            opt(ran_with
+                .and_then(|r| r.markers.as_ref())
+                .map(|m| m.clock_offset)),
         ]);
         for c in p.order.clone() {
             let Some((n, seconds, reason)) = ended.get(c.id()) else {

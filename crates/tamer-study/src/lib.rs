@@ -54,6 +54,7 @@ pub mod codebook;
 mod error;
 pub mod export;
 pub mod headless;
+pub mod markers;
 pub mod order;
 pub mod participant_data;
 pub mod pilot;
@@ -83,6 +84,7 @@ pub use error::StudyError;
 pub use headless::{
     RunSummary, Script, ScriptError, modelled_speech_timing, run_script, run_session,
 };
+pub use markers::{MarkerSink, MarkerStream};
 pub use order::{OrderPolicy, PlanRow, participant_id, participant_number, williams_square};
 pub use participant_data::ParticipantData;
 pub use protocol::{

@@ -13,6 +13,7 @@ use tamer_models::ModelsDir;
 use tamer_models::manifest::Manifest;
 
 use crate::Protocol;
+use crate::markers::MarkerStream;
 
 /// The program that ran a session: its version and, when built from a git checkout, the
 /// commit. The binary knows its own commit (its build script reads it), so it passes this in.
@@ -73,6 +74,10 @@ pub struct Provenance {
     pub models: BTreeMap<String, String>,
     /// The audio input; None when the session has none (keys only, or no microphone).
     pub audio: Option<AudioSource>,
+    /// The marker stream the session sends to (Lab Streaming Layer), with its clock
+    /// offset; None without one. Set by the session when a sink is attached.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub markers: Option<MarkerStream>,
 }
 
 impl Provenance {
@@ -109,6 +114,7 @@ impl Provenance {
             learner,
             models,
             audio,
+            markers: None,
         }
     }
 

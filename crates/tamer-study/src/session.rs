@@ -11,6 +11,7 @@
 //! agent took before the onset event arrived are not undone). Every event is logged.
 
 use crate::clock::Clock;
+use crate::markers::{MarkerSink, MarkerStream};
 use crate::protocol::{PracticeUnit, Protocol};
 use crate::provenance::{Build, Provenance};
 use crate::record::{Durability, Event, FeedbackSource, Record, SessionLog, log_path};
@@ -18,6 +19,7 @@ use crate::recordings::Recording;
 use crate::{StudyError, participant_number};
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Arc;
 use tamer_env::Snapshot;
 use tamer_learner::{AdviceEvent, Condition, FeedbackEvent};
 use tamer_questionnaires::{Answers, Instrument, QuestionnaireError};
@@ -240,6 +242,9 @@ pub struct Session {
     /// Sends the program's diagnostics to the session folder's `tamer-lab.log` while the
     /// session lives (`None` if that file cannot be opened: diagnostics never stop a study).
     _diagnostics: Option<tamer_logging::SessionLogGuard>,
+    /// Where each logged record's marker goes, with the sink's clock minus the session
+    /// clock ([`crate::markers`]).
+    markers: Option<(Arc<dyn MarkerSink>, f64)>,
 }
 
 /// A training block's learner state recovered from the log (see [`Event::LearnerRestored`]).
@@ -395,17 +400,19 @@ impl Session {
         clock: &dyn Clock,
     ) -> Result<Self, StudyError> {
         let provenance = Provenance::collect(Build::library(), &protocol, None, None);
-        Self::start_recorded(protocol, data_dir, participant, clock, provenance)
+        Self::start_recorded(protocol, data_dir, participant, clock, provenance, None)
     }
 
     /// [`Session::start`], recording `provenance` (the build, the models and the audio
-    /// input, which only the program running the session knows) in its first event.
+    /// input, which only the program running the session knows) in its first event, and
+    /// sending a marker for each record to `markers` ([`crate::markers`]) from that event on.
     pub fn start_recorded(
         protocol: Protocol,
         data_dir: &Path,
         participant: &str,
         clock: &dyn Clock,
         provenance: Provenance,
+        markers: Option<Arc<dyn MarkerSink>>,
     ) -> Result<Self, StudyError> {
         let number = participant_number(participant)?;
         crate::record::refuse_shared_number(data_dir, &protocol.id, participant, number)?;
@@ -417,6 +424,7 @@ impl Session {
         let log = SessionLog::create(&path, participant)?;
         let mut session =
             Self::assemble(protocol, participant, number, order, instruments, log, 0.0);
+        let provenance = session.attach_markers(markers, clock.now(), provenance);
         session.log(
             clock.now(),
             Event::SessionStarted {
@@ -459,10 +467,12 @@ impl Session {
             clock,
             accept_protocol_change,
             provenance,
+            None,
         )
     }
 
-    /// [`Session::resume`], recording `provenance` in [`Event::SessionResumed`].
+    /// [`Session::resume`], recording `provenance` in [`Event::SessionResumed`] and sending
+    /// markers to `markers` as [`Session::start_recorded`] does.
     pub fn resume_recorded(
         protocol: Protocol,
         data_dir: &Path,
@@ -470,6 +480,7 @@ impl Session {
         clock: &dyn Clock,
         accept_protocol_change: bool,
         provenance: Provenance,
+        markers: Option<Arc<dyn MarkerSink>>,
     ) -> Result<Self, StudyError> {
         let path = log_path(data_dir, &protocol.id, participant);
         let (log, records, torn_bytes) = SessionLog::resume(&path)?;
@@ -552,6 +563,7 @@ impl Session {
             offset,
         );
         let now = session.time(clock);
+        let provenance = session.attach_markers(markers, now, provenance);
         if let Some(was) = change {
             session.log(
                 now,
@@ -629,7 +641,27 @@ impl Session {
             time_offset,
             watching: false,
             reaction_delay: None,
+            markers: None,
         }
+    }
+
+    /// Sends the marker of every record logged from now on to `sink`, and records the sink
+    /// and its clock offset (measured against session time `now`) in `provenance`.
+    fn attach_markers(
+        &mut self,
+        sink: Option<Arc<dyn MarkerSink>>,
+        now: f64,
+        mut provenance: Provenance,
+    ) -> Provenance {
+        if let Some(sink) = sink {
+            let offset = sink.clock() - now;
+            provenance.markers = Some(MarkerStream {
+                clock_offset: offset,
+                ..sink.describe()
+            });
+            self.markers = Some((sink, offset));
+        }
+        provenance
     }
 
     /// The session clock's time: the caller's clock plus, after a resume, the time the
@@ -701,8 +733,16 @@ impl Session {
         self.log.path()
     }
 
+    /// Appends `event` to the log, then sends its marker, if it has one, to the marker sink.
     fn log(&mut self, time: f64, event: Event) -> Result<Record, StudyError> {
-        self.log.append(time, event)
+        let record = self.log.append(time, event)?;
+        if let Some((sink, offset)) = &self.markers
+            && let Some(marker) = crate::markers::marker_for(&record)
+            && let Err(problem) = sink.send(&marker.text, marker.time + offset)
+        {
+            tracing::warn!(marker = %marker.text, "marker not sent: {problem}");
+        }
+        Ok(record)
     }
 
     /// Moves to stage `index`, logging it and preparing its state.
@@ -942,7 +982,7 @@ impl Session {
                     )
                 }
             };
-            self.log.append(time, event)?;
+            self.log(time, event)?;
         }
         Ok(())
     }

@@ -249,7 +249,7 @@ fn the_codebook_describes_every_column_written_and_the_data_fit_it() {
     let table =
         |file: &str| -> &serde_json::Value { entries.iter().find(|t| t["file"] == file).unwrap() };
     let count = |file: &str| table(file)["columns"].as_array().unwrap().len();
-    assert_eq!(count("sessions.csv"), 18);
+    assert_eq!(count("sessions.csv"), 20);
     assert_eq!(count("participants.csv"), 5 + 32);
     assert_eq!(count("outcomes.csv"), 8 + 32);
     let column = |file: &str, name: &str| -> serde_json::Value {

@@ -31,6 +31,7 @@ pub fn harness(
         speech,
         transcriber: TranscriberConfig::default(),
         repaint: None,
+        markers: None,
     });
     let app = GuiApp::new(
         AppConfig {
