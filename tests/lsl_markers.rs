@@ -119,20 +119,34 @@ fn check_stream(stream: &Value, name: &str) {
     );
 }
 
+/// `study run --lsl` of the demo's headless script for P01, its logs under `data`.
+fn headless_demo(data: &Path) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_tamer-lab"));
+    command
+        .args([
+            "study",
+            "run",
+            "--headless",
+            "--participant",
+            "P01",
+            "--lsl",
+        ])
+        .args(["--protocol", "study_protocols/demo.json"])
+        .args(["--script", "study_protocols/scripts/demo_headless.json"])
+        .arg("--data-dir")
+        .arg(data)
+        .current_dir(ROOT);
+    command
+}
+
 #[test]
 fn a_headless_sessions_markers_reach_a_real_inlet_in_order_and_stamped_by_the_logged_offset() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let name = "tamer-lab test headless";
     let inlet = Inlet::start(name, 60);
-    let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
-        .args(["study", "run", "--headless", "--participant", "P01"])
-        .args(["--protocol", "study_protocols/demo.json"])
-        .args(["--script", "study_protocols/scripts/demo_headless.json"])
-        .args(["--lsl", "--lsl-wait", "30", "--lsl-stream", name])
-        .arg("--data-dir")
-        .arg(&data)
-        .current_dir(ROOT)
+    let out = headless_demo(&data)
+        .args(["--lsl-wait", "30", "--lsl-stream", name])
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -255,15 +269,8 @@ fn without_a_liblsl_the_session_is_refused_before_its_log_exists() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let missing = dir.path().join("no/liblsl.so");
-    let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
-        .args(["study", "run", "--headless", "--participant", "P01"])
-        .args(["--protocol", "study_protocols/demo.json"])
-        .args(["--script", "study_protocols/scripts/demo_headless.json"])
-        .arg("--lsl")
-        .arg("--data-dir")
-        .arg(&data)
+    let out = headless_demo(&data)
         .env("TAMER_LAB_LIBLSL", &missing)
-        .current_dir(ROOT)
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);

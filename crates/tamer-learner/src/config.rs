@@ -687,9 +687,16 @@ impl Condition {
     }
 
     /// The tuned study's learner for teaching `env`: [`Condition::paper_learner`] with
-    /// what [`LearnerConfig::for_env`] adds for the task.
+    /// what [`LearnerConfig::for_env`] adds for the task. `nlp-advice` on MountainCar also
+    /// drops the artificial states: they copy each advice label ("push left here, not the
+    /// others") onto noisy neighbours, across the line where the best action changes, and
+    /// without them the same advice solves more seeds (RESULTS.md, issue 21).
     pub fn learner_preset(self, env: EnvKind) -> LearnerConfig {
-        self.paper_learner().for_env(env)
+        let mut config = self.paper_learner().for_env(env);
+        if self == Condition::NlpAdvice && env == EnvKind::MountainCar {
+            config.noise.artificial_states = 0;
+        }
+        config
     }
 
     /// The paper's learner for this condition, the same on every task: the paper adds
