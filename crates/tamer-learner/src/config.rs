@@ -168,6 +168,9 @@ pub struct ReplayConfig {
     /// a person gives far fewer labels than the network can learn from, so every step
     /// revisits them).
     pub replay_every: u32,
+    /// Minibatch updates each time the buffer is replayed (default 1). More squeezes more
+    /// out of the same few labels between two steps, at that many times the compute.
+    pub updates_per_replay: u32,
     /// Feedback windows per minibatch.
     pub batch_size: usize,
     /// Windows kept; the oldest is dropped when it is full.
@@ -295,6 +298,7 @@ impl Default for ReplayConfig {
             update_on_feedback: true,
             replayed_with_feedback: 0,
             replay_every: 1,
+            updates_per_replay: 1,
             batch_size: 32,
             capacity: 10_000,
         }
@@ -477,6 +481,17 @@ impl LearnerConfig {
                 "is 0; use at least 1 environment step",
             ));
         }
+        if r.updates_per_replay == 0 {
+            return Err(LearnerError::invalid(
+                "replay.updates_per_replay",
+                "is 0; use at least 1 (replay_every spaces the replays out instead)",
+            ));
+        }
+        at_most(
+            "replay.updates_per_replay",
+            r.updates_per_replay as usize,
+            MAX_UPDATES_PER_REPLAY,
+        )?;
         if r.batch_size == 0 {
             return Err(LearnerError::invalid(
                 "replay.batch_size",
@@ -568,6 +583,8 @@ pub const MAX_HIDDEN_WIDTH: usize = 4096;
 pub const MAX_CREDIT_STEPS: usize = 1000;
 /// Samples per replay update.
 pub const MAX_BATCH_SIZE: usize = 4096;
+/// Minibatch updates per replay (each costs a step's worth of training).
+pub const MAX_UPDATES_PER_REPLAY: usize = 64;
 /// Feedback samples kept for replay (a whole study's feedback fits many times over).
 pub const MAX_REPLAY_CAPACITY: usize = 1_000_000;
 /// Artificial states per credited state (Eq. 1's k).
@@ -852,6 +869,14 @@ mod tests {
             ),
             (|c| c.replay.batch_size = 0, "replay.batch_size"),
             (|c| c.replay.replay_every = 0, "replay.replay_every"),
+            (
+                |c| c.replay.updates_per_replay = 0,
+                "replay.updates_per_replay",
+            ),
+            (
+                |c| c.replay.updates_per_replay = 65,
+                "replay.updates_per_replay",
+            ),
             (|c| c.credit.max_delay = 0.1, "credit.max_delay"),
             (|c| c.credit.min_delay = f64::NAN, "credit.min_delay"),
             (

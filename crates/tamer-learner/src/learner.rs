@@ -504,8 +504,8 @@ impl Learner {
         Ok(Some(following.action))
     }
 
-    /// Counts an environment step; every `replay_every` steps runs [`Learner::replay`].
-    /// Returns the update's report when one ran.
+    /// Counts an environment step; every `replay_every` steps runs [`Learner::replay`]
+    /// `updates_per_replay` times. Returns the last update's report when one ran.
     pub fn on_env_step(&mut self) -> Result<Option<UpdateReport>, LearnerError> {
         self.env_steps += 1;
         if !self
@@ -514,7 +514,11 @@ impl Learner {
         {
             return Ok(None);
         }
-        self.replay()
+        let mut last = None;
+        for _ in 0..self.config.replay.updates_per_replay {
+            last = self.replay()?;
+        }
+        Ok(last)
     }
 
     /// One update on a minibatch of `batch_size` windows drawn uniformly without
@@ -935,6 +939,25 @@ mod tests {
             .collect();
         assert_eq!(ran.iter().filter(|r| **r).count(), 2);
         assert!(ran[9] && ran[19]);
+    }
+
+    #[test]
+    fn each_replay_runs_updates_per_replay_minibatch_updates() {
+        let mut config = LearnerConfig::nlp();
+        config.replay.updates_per_replay = 3;
+        let mut learner = tiny(config);
+        for i in 0..15 {
+            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
+        }
+        let before = learner
+            .give_feedback(FeedbackEvent {
+                value: 1.0,
+                time: 1.45,
+            })
+            .unwrap()
+            .training_steps;
+        let report = learner.on_env_step().unwrap().unwrap();
+        assert_eq!(report.training_steps, before + 3);
     }
 
     #[test]
