@@ -2,7 +2,7 @@
 //! the demo session (auto-advancing through consent and the practice instructions), saves a
 //! screenshot of its own surface, and the test checks the scene was drawn: the sky, the hill
 //! and the car in their colours, and the car sitting on the hill curve where the projection
-//! puts it.
+//! puts it, with its edges smoothed.
 //!
 //! Needs `xvfb-run` and Mesa's Vulkan driver (scripts/setup.sh installs both).
 
@@ -119,4 +119,19 @@ fn demo_session_draws_the_hill_and_the_car_under_xvfb() {
         world.x,
         world.y
     );
+
+    // The edges are smoothed: lavapipe draws the scene at half resolution, and the blit
+    // scales it up bilinearly, so where the outline meets the sky there are blended
+    // pixels, in no colour of the palette. The progress line's text over the scene and the
+    // rasteriser's own edges give about 5,000 such pixels with a nearest-texel copy; the
+    // bilinear one gives about 12,500.
+    let palette = [c::SKY, c::HILL, c::HILL_LINE, c::CAR, c::WHEEL, c::FLAG];
+    let blended = (y0..=y1)
+        .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            let p = img.get_pixel(x, y);
+            !palette.iter().any(|&want| close(p, want, 3))
+        })
+        .count();
+    assert!(blended > 8000, "{blended} blended edge pixels");
 }

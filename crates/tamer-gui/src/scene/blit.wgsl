@@ -1,6 +1,7 @@
 // Copies the offscreen scene into egui's render pass (one triangle over the viewport).
 
 @group(0) @binding(0) var blit_texture: texture_2d<f32>;
+@group(0) @binding(1) var blit_sampler: sampler;
 
 struct BlitOut {
     @builtin(position) clip: vec4<f32>,
@@ -19,9 +20,7 @@ fn vs_blit(@builtin(vertex_index) i: u32) -> BlitOut {
 
 @fragment
 fn fs_blit(in: BlitOut) -> @location(0) vec4<f32> {
-    // The image has the viewport's size, or a fraction of it: each pixel loads the texel it
-    // falls in, with no filtering (a software rasteriser pays for every filtered sample).
-    let size = vec2<i32>(textureDimensions(blit_texture));
-    let texel = min(vec2<i32>(in.uv * vec2<f32>(size)), size - vec2<i32>(1));
-    return textureLoad(blit_texture, texel, 0);
+    // The image has the viewport's size, or a fraction of it (a software rasteriser draws
+    // the scene at half resolution): the bilinear sampler scales it up without blocks.
+    return textureSampleLevel(blit_texture, blit_sampler, in.uv, 0.0);
 }

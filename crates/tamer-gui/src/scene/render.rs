@@ -79,6 +79,7 @@ struct SceneRenderer {
     mesh_pipeline: wgpu::RenderPipeline,
     blit_pipeline: wgpu::RenderPipeline,
     blit_layout: wgpu::BindGroupLayout,
+    blit_sampler: wgpu::Sampler,
     uniforms: wgpu::Buffer,
     uniform_group: wgpu::BindGroup,
     vertices: Option<wgpu::Buffer>,
@@ -200,16 +201,33 @@ impl SceneRenderer {
         });
         let blit_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("tamer-gui scene blit"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
                 },
-                count: None,
-            }],
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        // Bilinear, so a scene drawn at a fraction of the window's resolution is scaled up
+        // smoothly instead of in visible blocks; at full resolution each pixel samples its
+        // own texel's centre and the copy is exact.
+        let blit_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("tamer-gui scene blit"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
         });
         let blit_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("tamer-gui scene blit"),
@@ -255,6 +273,7 @@ impl SceneRenderer {
             mesh_pipeline,
             blit_pipeline,
             blit_layout,
+            blit_sampler,
             uniforms,
             uniform_group,
             vertices: None,
@@ -318,10 +337,16 @@ impl SceneRenderer {
             let blit_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("tamer-gui scene blit"),
                 layout: &self.blit_layout,
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&color),
-                }],
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::TextureView(&color),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::Sampler(&self.blit_sampler),
+                    },
+                ],
             });
             self.offscreen = Some(Offscreen {
                 size,
