@@ -6,6 +6,9 @@
 //!   and the sign of its verdict, and onsets spaced as the clip spaces them.
 //! - `tamer-lab gui --microphone alsa:pulse` under Xvfb, in a spoken condition, must log those
 //!   utterances as scored feedback, and name the picked device in the session's provenance.
+//! - `tamer-lab replay --play 1 --speaker alsa:pulse` must play a session's saved utterance
+//!   into the sound server as the playhead passes its onset (recorded off the sink with
+//!   `parec`), and `--no-sound` must play nothing.
 //!
 //! Each test starts its own PulseAudio daemon (no default script, so suspend-on-idle is never
 //! loaded and the sink's monitor keeps delivering samples) on a socket in a temporary folder,
@@ -108,6 +111,20 @@ impl VirtualMicrophone {
             .output()
             .expect("paplay runs (install pulseaudio-utils: scripts/setup.sh)");
         assert!(out.status.success(), "paplay {}: {out:?}", wav.display());
+    }
+}
+
+impl VirtualMicrophone {
+    /// Starts recording what is played into the sink (its monitor), 16 kHz mono, to `wav`;
+    /// stop it with SIGTERM.
+    fn record(&self, wav: &Path) -> Child {
+        Command::new("parec")
+            .arg(format!("--device={SINK}.monitor"))
+            .args(["--file-format=wav", "--rate=16000", "--channels=1"])
+            .arg(wav)
+            .env("PULSE_SERVER", self.server())
+            .spawn()
+            .expect("parec runs (install pulseaudio-utils: scripts/setup.sh)")
     }
 }
 
@@ -377,4 +394,91 @@ fn gui_spoken_condition_scores_speech_from_a_virtual_microphone() {
         "the session names the picked capture device: {started}"
     );
     assert!(shot.is_file(), "the window saved its screenshot: {stderr}");
+}
+
+/// 100 ms RMS levels of a 16-bit WAV.
+fn levels(wav: &Path) -> Vec<f64> {
+    let mut reader = hound::WavReader::open(wav).unwrap();
+    let samples: Vec<f64> = reader
+        .samples::<i16>()
+        .map(|s| f64::from(s.unwrap()) / 32768.0)
+        .collect();
+    let window = reader.spec().sample_rate as usize / 10;
+    samples
+        .chunks_exact(window)
+        .map(|w| (w.iter().map(|x| x * x).sum::<f64>() / window as f64).sqrt())
+        .collect()
+}
+
+#[test]
+fn replay_plays_a_saved_utterance_into_the_sound_server() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+        .args(["study", "run", "--headless", "--participant", "P01"])
+        .args(["--protocol", "study_protocols/demo.json"])
+        .args(["--script", "study_protocols/scripts/demo_headless.json"])
+        .arg("--data-dir")
+        .arg(&data)
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = data.join("demo/P01/session.jsonl");
+    let records = log_records(&log);
+    let start = records[0]["time"].as_f64().unwrap();
+    let first = records
+        .iter()
+        .find(|r| r["event"] == "utterance_scored" && r["audio"].is_string())
+        .expect("the demo saves its utterances' audio");
+    let onset = first["onset"].as_f64().unwrap() - start;
+
+    let mic = VirtualMicrophone::start();
+    let mut heard = Vec::new();
+    for sound in [true, false] {
+        let wav = dir.path().join(format!("speaker-{sound}.wav"));
+        let mut recorder = mic.record(&wav);
+        std::thread::sleep(Duration::from_millis(300));
+        let mut replay = Command::new("xvfb-run");
+        replay
+            .args(["-a", "-s", "-screen 0 1600x900x24"])
+            .arg(env!("CARGO_BIN_EXE_tamer-lab"))
+            .arg("replay")
+            .arg(&log)
+            .args(["--at", &format!("{}", onset - 1.0), "--play", "1"])
+            .args(["--run-seconds", "5"])
+            .env("PULSE_SERVER", mic.server());
+        if sound {
+            replay.args(["--speaker", PULSE_DEVICE]);
+        } else {
+            replay.arg("--no-sound");
+        }
+        let out = replay.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::thread::sleep(Duration::from_millis(300));
+        // SIGTERM, so parec writes the WAV header's lengths before it exits.
+        let pid = libc::pid_t::try_from(recorder.id()).unwrap();
+        // SAFETY: signals our own child, which has not been waited for yet.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+        recorder.wait().unwrap();
+        heard.push(levels(&wav));
+    }
+    // With sound, the utterance is there: some 100 ms windows well above the null sink's
+    // silence, for about as long as a short phrase; without, nothing at all.
+    let voiced = heard[0].iter().filter(|l| **l > 0.01).count();
+    assert!(
+        (3..=25).contains(&voiced),
+        "{voiced} voiced windows in {:?}",
+        heard[0]
+    );
+    let loudest = heard[1].iter().copied().fold(0.0, f64::max);
+    assert!(loudest < 0.001, "--no-sound played something: {loudest}");
 }

@@ -12,7 +12,8 @@ use tamer_models::ModelsDir;
 pub struct ReplayArgs {
     /// The session log (`<data>/<protocol id>/<participant>/session.jsonl`), or the folder
     /// holding it.
-    log: PathBuf,
+    #[arg(required_unless_present = "list_speakers")]
+    log: Option<PathBuf>,
     /// Session time to open at, seconds (default: the start).
     #[arg(long, value_name = "SECONDS")]
     at: Option<f64>,
@@ -35,11 +36,33 @@ pub struct ReplayArgs {
     /// Window size in points, WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x720", value_parser = super::gui::parse_size)]
     size: [f64; 2],
+    /// Play the saved utterances on this output device (an id from --list-speakers)
+    /// instead of the system's default.
+    #[arg(long, value_name = "ID", conflicts_with = "no_sound")]
+    speaker: Option<String>,
+    /// Do not play the saved utterances.
+    #[arg(long)]
+    no_sound: bool,
+    /// List the output devices (id, then name) and exit.
+    #[arg(long)]
+    list_speakers: bool,
 }
 
 pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
+    if args.list_speakers {
+        let devices = tamer_audio::output_devices()?;
+        if devices.is_empty() {
+            anyhow::bail!("the audio system lists no output device: connect a speaker");
+        }
+        for device in devices {
+            let default = if device.is_default { " (default)" } else { "" };
+            println!("{}\t{}{default}", device.id, device.name);
+        }
+        return Ok(());
+    }
     let started = Instant::now();
-    let recording = Recording::open(&args.log)?;
+    let log = args.log.as_ref().expect("clap requires the log");
+    let recording = Recording::open(log)?;
     if args.bench_open {
         return bench_open(recording, started);
     }
@@ -68,6 +91,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             play: args
                 .play
                 .map(|s| s.parse().expect("clap checked the speed")),
+            sound: !args.no_sound,
+            speaker: args.speaker,
         }),
         markers: None,
     })?;

@@ -17,6 +17,15 @@ pub enum AudioError {
         /// What the audio backend said.
         reason: String,
     },
+    /// No speaker to play recordings on: no output device, or the chosen one cannot be opened.
+    #[error(
+        "no speaker: {reason}. Recordings are not played; connect a speaker or choose one \
+         (`tamer-lab replay --list-speakers` lists the output devices, `--speaker ID` picks one)"
+    )]
+    NoOutputDevice {
+        /// What the audio backend said.
+        reason: String,
+    },
     /// The microphone opened, but its sample format cannot be captured.
     #[error(
         "microphone '{device}' delivers {format} samples, which cannot be captured; choose another \

@@ -122,6 +122,17 @@ pub struct SceneAt {
     pub mismatched: u32,
 }
 
+/// One saved utterance: where its WAV is and when it began.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UtteranceClip {
+    /// Speech onset, session time.
+    pub onset: f64,
+    /// The WAV file.
+    pub path: PathBuf,
+    /// The transcript, or why it was discarded in brackets.
+    pub heard: String,
+}
+
 /// A session log opened for replay.
 pub struct Recording {
     /// The log file.
@@ -204,6 +215,36 @@ impl Recording {
     pub fn span_at(&self, t: f64) -> Option<&StageSpan> {
         let i = self.spans.partition_point(|s| s.start <= t);
         i.checked_sub(1).map(|i| &self.spans[i])
+    }
+
+    /// The utterances whose audio the session saved, in time order: each WAV beside the
+    /// log (`audio/<block>-<seq>.wav`), with its speech onset and what was heard.
+    pub fn utterance_clips(&self) -> Vec<UtteranceClip> {
+        let folder = self.path.parent().unwrap_or(Path::new("."));
+        let mut clips: Vec<UtteranceClip> = (self.records.iter())
+            .filter_map(|r| match &r.event {
+                Event::UtteranceScored {
+                    onset,
+                    audio: Some(audio),
+                    transcript,
+                    ..
+                } => Some((*onset, audio, transcript.clone())),
+                Event::UtteranceDiscarded {
+                    onset,
+                    audio: Some(audio),
+                    reason,
+                    ..
+                } => Some((*onset, audio, format!("({reason})"))),
+                _ => None,
+            })
+            .map(|(onset, audio, heard)| UtteranceClip {
+                onset,
+                path: folder.join(audio),
+                heard,
+            })
+            .collect();
+        clips.sort_by(|a, b| a.onset.total_cmp(&b.onset));
+        clips
     }
 
     /// How many records were logged at or before `t`.

@@ -93,6 +93,10 @@ pub struct ReplayOptions {
     pub at: Option<f64>,
     /// Start playing at this speed (1, 4 or 16).
     pub play: Option<f64>,
+    /// Play the saved utterances at 1x.
+    pub sound: bool,
+    /// The output device for them ([`tamer_audio::OutputDevice::id`]); `None`: the default.
+    pub speaker: Option<String>,
 }
 
 /// What the window shows: the study, or a recorded session.
@@ -332,6 +336,9 @@ impl Runner {
         let app = match self.options.replay.take() {
             Some(replay) => {
                 let mut app = ReplayApp::new(replay.recording, target);
+                if replay.sound {
+                    app = app.with_sound(replay.speaker.as_deref());
+                }
                 app.dashboard_open = self.options.dashboard;
                 if let Some(t) = replay.at {
                     app.seek(t);

@@ -5,12 +5,16 @@
 //!
 //! Keys: Space plays and pauses, 1 / 4 / 6 pick 1x / 4x / 16x, Left and Right step 5 s,
 //! Home and End jump to the ends, Ctrl+D shows the dashboard.
+//!
+//! Playing at 1x, each utterance whose audio the session saved is heard through the
+//! speaker as the playhead passes its onset, so the experimenter hears what was said when it
+//! was said; faster speeds and scrubbing stay silent.
 
 use super::dashboard::{self, DashboardData};
 use super::experimenter::DASHBOARD_SHORTCUT;
 use super::training::{SceneOverlay, flash_at, progress, scene_view};
 use super::{condition_name, feedback_color, minutes_seconds};
-use crate::recording::{Recording, SceneAt, SceneCursor};
+use crate::recording::{Recording, SceneAt, SceneCursor, UtteranceClip};
 use crate::scene::{OrbitCamera, SceneTarget};
 use crate::stats::SessionStats;
 use egui::{Color32, RichText, Ui};
@@ -60,6 +64,18 @@ pub struct ReplayApp {
     stats_records: usize,
     /// Whether the dashboard panel is showing.
     pub dashboard_open: bool,
+    clips: Vec<UtteranceClip>,
+    sound: Sound,
+}
+
+/// Where saved utterances are heard.
+enum Sound {
+    /// Not asked for (benchmarks, tests, `--no-sound`), or the session saved no audio.
+    Off,
+    /// A speaker, and the clip last started on it.
+    On(tamer_audio::Speaker, Option<String>),
+    /// Asked for, but no speaker opened (why), or a clip failed to load.
+    Failed(String),
 }
 
 impl ReplayApp {
@@ -81,6 +97,8 @@ impl ReplayApp {
             stats: SessionStats::default(),
             stats_records: 0,
             dashboard_open: true,
+            clips: Vec::new(),
+            sound: Sound::Off,
         };
         app.refresh();
         app
@@ -92,6 +110,60 @@ impl ReplayApp {
             recording,
             SceneTarget::egui_default(wgpu::TextureFormat::Rgba8Unorm),
         )
+    }
+
+    /// Plays the saved utterances at 1x on `device` (an output device id; `None`: the
+    /// default). Without a speaker the replay goes on silently and the bar says why.
+    pub fn with_sound(mut self, device: Option<&str>) -> Self {
+        self.clips = self.recording.utterance_clips();
+        if self.clips.is_empty() {
+            return self;
+        }
+        self.sound = match tamer_audio::Speaker::open(device) {
+            Ok(speaker) => {
+                tracing::info!(device = speaker.device_name(), "replay: speaker opened");
+                Sound::On(speaker, None)
+            }
+            Err(e) => Sound::Failed(crate::error_text(&e)),
+        };
+        self
+    }
+
+    /// The clip last started on the speaker, if one is open.
+    pub fn now_playing(&self) -> Option<&str> {
+        match &self.sound {
+            Sound::On(_, heard) => heard.as_deref(),
+            _ => None,
+        }
+    }
+
+    /// Starts the clips whose onset the playhead passed going from `from` to `to` at 1x.
+    fn play_clips_between(&mut self, from: f64, to: f64) {
+        let Sound::On(speaker, heard) = &mut self.sound else {
+            return;
+        };
+        let Some(clip) = self
+            .clips
+            .iter()
+            .rev()
+            .find(|c| c.onset > from && c.onset <= to)
+        else {
+            return;
+        };
+        match tamer_audio::load_wav(&clip.path) {
+            Ok(audio) => {
+                speaker.play(&audio);
+                tracing::info!(clip = %clip.path.display(), "replay: playing an utterance");
+                *heard = Some(clip.heard.clone());
+            }
+            Err(e) => self.sound = Sound::Failed(crate::error_text(&e)),
+        }
+    }
+
+    fn stop_sound(&self) {
+        if let Sound::On(speaker, _) = &self.sound {
+            speaker.stop();
+        }
     }
 
     /// The recording shown.
@@ -106,6 +178,7 @@ impl ReplayApp {
 
     /// Shows session time `t` (clamped to the recording).
     pub fn seek(&mut self, t: f64) {
+        self.stop_sound();
         let (first, last) = self.recording.time_range();
         self.time = t.clamp(first, last);
         self.refresh();
@@ -162,7 +235,11 @@ impl ReplayApp {
         if self.playing {
             let dt = f64::from(ui.input(|i| i.stable_dt).min(0.1));
             let end = self.recording.time_range().1;
+            let from = self.time;
             self.time = (self.time + dt * self.speed).min(end);
+            if self.speed == 1.0 {
+                self.play_clips_between(from, self.time);
+            }
             if self.time >= end {
                 self.playing = false;
             }
@@ -245,6 +322,7 @@ impl ReplayApp {
     }
 
     fn toggle_play(&mut self) {
+        self.stop_sound();
         let (first, last) = self.recording.time_range();
         if !self.playing && self.time >= last {
             self.time = first;
@@ -263,6 +341,18 @@ impl ReplayApp {
             ));
             ui.toggle_value(&mut self.dashboard_open, "Dashboard")
                 .on_hover_text("The experimenter's figures as of this time (Ctrl+D)");
+            match &self.sound {
+                Sound::Off => {}
+                Sound::On(speaker, heard) => {
+                    ui.label(format!("Sound: {} (at 1x)", speaker.device_name()));
+                    if let Some(heard) = heard.as_ref().filter(|_| speaker.is_playing()) {
+                        ui.label(format!("Playing: {heard}"));
+                    }
+                }
+                Sound::Failed(why) => {
+                    ui.colored_label(Color32::from_rgb(200, 120, 0), format!("No sound: {why}"));
+                }
+            }
         });
         if let Some(bytes) = self.recording.torn_bytes {
             ui.colored_label(

@@ -1,0 +1,263 @@
+//! Playing recorded utterances back through a speaker: the replay viewer lets the
+//! experimenter hear what the participant said, when they said it.
+//!
+//! A [`Speaker`] owns one cpal output stream on a thread of its own (a cpal stream must stay
+//! on the thread that made it). [`Speaker::play`] replaces whatever is playing with a clip;
+//! the device callback takes samples from a shared queue and plays silence when it is empty.
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
+use crossbeam_channel::bounded;
+
+use crate::SAMPLE_RATE;
+use crate::{Audio16k, AudioError};
+
+/// An output device, as [`output_devices`] lists it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct OutputDevice {
+    /// cpal's persistent id (`host:device`, e.g. `alsa:pulse`), what [`Speaker::open`] takes.
+    pub id: String,
+    /// The name to show.
+    pub name: String,
+    /// Whether it is the system's default output.
+    pub is_default: bool,
+}
+
+/// The output devices of the default audio host, the default first.
+pub fn output_devices() -> Result<Vec<OutputDevice>, AudioError> {
+    let host = cpal::default_host();
+    let default = host.default_output_device().and_then(|d| d.id().ok());
+    let mut devices: Vec<OutputDevice> = host
+        .output_devices()
+        .map_err(|e| no_output(format!("listing output devices: {e}")))?
+        .filter_map(|device| {
+            let id = device.id().ok()?;
+            Some(OutputDevice {
+                is_default: default.as_ref() == Some(&id),
+                id: id.to_string(),
+                name: device.to_string(),
+            })
+        })
+        .collect();
+    devices.sort_by_key(|d| !d.is_default);
+    Ok(devices)
+}
+
+/// Samples waiting to be played, mono at the device's rate.
+type Queue = Arc<Mutex<VecDeque<f32>>>;
+
+/// A speaker that plays one clip at a time; dropping it closes the device.
+pub struct Speaker {
+    queue: Queue,
+    name: String,
+    rate: u32,
+    stop: crossbeam_channel::Sender<()>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Speaker {
+    /// Opens `device` (an [`OutputDevice::id`]), or the default output device.
+    pub fn open(device: Option<&str>) -> Result<Self, AudioError> {
+        let queue: Queue = Arc::default();
+        let (ready_tx, ready) = bounded(1);
+        let (stop, stopped) = bounded(1);
+        let wanted = device.map(str::to_owned);
+        let shared = Arc::clone(&queue);
+        let thread = std::thread::Builder::new()
+            .name("tamer-speaker".into())
+            .spawn(move || match open_stream(wanted.as_deref(), shared) {
+                Ok((stream, name, rate)) => {
+                    let _ = ready_tx.send(Ok((name, rate)));
+                    let _ = stopped.recv();
+                    drop(stream);
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                }
+            })
+            .map_err(|e| no_output(format!("starting the playback thread: {e}")))?;
+        let opened = ready
+            .recv_timeout(Duration::from_secs(5))
+            .map_err(|_| no_output("the output device did not start within 5 s"))?;
+        let (name, rate) = match opened {
+            Ok(opened) => opened,
+            Err(e) => {
+                let _ = thread.join();
+                return Err(e);
+            }
+        };
+        Ok(Self {
+            queue,
+            name,
+            rate,
+            stop,
+            thread: Some(thread),
+        })
+    }
+
+    /// Plays `audio` now, cutting off whatever was playing.
+    pub fn play(&self, audio: &Audio16k) {
+        let samples = resample_linear(&audio.samples, SAMPLE_RATE, self.rate);
+        let mut queue = self.queue.lock().expect("the playback queue");
+        queue.clear();
+        queue.extend(samples);
+    }
+
+    /// Stops playing.
+    pub fn stop(&self) {
+        self.queue.lock().expect("the playback queue").clear();
+    }
+
+    /// Whether a clip is still playing.
+    pub fn is_playing(&self) -> bool {
+        !self.queue.lock().expect("the playback queue").is_empty()
+    }
+
+    /// The device's name.
+    pub fn device_name(&self) -> &str {
+        &self.name
+    }
+}
+
+impl Drop for Speaker {
+    fn drop(&mut self) {
+        let _ = self.stop.send(());
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// Opens the device and starts its stream, which plays from `queue`. Prefers 16 kHz, the
+/// recordings' own rate, where the device offers it.
+fn open_stream(
+    wanted: Option<&str>,
+    queue: Queue,
+) -> Result<(cpal::Stream, String, u32), AudioError> {
+    let device = find_output(wanted)?;
+    let name = device.to_string();
+    let fail = |e: &dyn std::fmt::Display| no_output(format!("output device '{name}': {e}"));
+    let supported = device
+        .supported_output_configs()
+        .map_err(|e| fail(&e))?
+        .filter(|c| {
+            matches!(
+                c.sample_format(),
+                cpal::SampleFormat::F32 | cpal::SampleFormat::I16
+            )
+        })
+        .find_map(|c| c.try_with_sample_rate(SAMPLE_RATE));
+    let supported = match supported {
+        Some(config) => config,
+        None => device.default_output_config().map_err(|e| fail(&e))?,
+    };
+    let config = supported.config();
+    let channels = usize::from(config.channels);
+    let on_error = |e: cpal::Error| tracing::warn!("speaker: {e}");
+    let next = move || queue.lock().ok().and_then(|mut q| q.pop_front());
+    let stream = match supported.sample_format() {
+        cpal::SampleFormat::F32 => device.build_output_stream(
+            config,
+            move |data: &mut [f32], _: &cpal::OutputCallbackInfo| {
+                for frame in data.chunks_mut(channels) {
+                    frame.fill(next().unwrap_or(0.0));
+                }
+            },
+            on_error,
+            None,
+        ),
+        cpal::SampleFormat::I16 => device.build_output_stream(
+            config,
+            move |data: &mut [i16], _: &cpal::OutputCallbackInfo| {
+                for frame in data.chunks_mut(channels) {
+                    let v = next().unwrap_or(0.0).clamp(-1.0, 1.0);
+                    frame.fill((v * f32::from(i16::MAX)) as i16);
+                }
+            },
+            on_error,
+            None,
+        ),
+        other => {
+            return Err(fail(&format!(
+                "plays {other} samples only; set it to 16-bit or 32-bit float"
+            )));
+        }
+    }
+    .map_err(|e| fail(&e))?;
+    stream.play().map_err(|e| fail(&e))?;
+    Ok((stream, name, config.sample_rate))
+}
+
+/// The device `wanted` names, or the default output device.
+fn find_output(wanted: Option<&str>) -> Result<cpal::Device, AudioError> {
+    let host = cpal::default_host();
+    let Some(wanted) = wanted else {
+        return host
+            .default_output_device()
+            .ok_or_else(|| no_output("the audio system lists no output device"));
+    };
+    wanted
+        .parse::<cpal::DeviceId>()
+        .ok()
+        .and_then(|id| host.device_by_id(&id))
+        .filter(|d| d.supports_output())
+        .ok_or_else(|| {
+            let listed: Vec<String> = output_devices()
+                .unwrap_or_default()
+                .into_iter()
+                .map(|d| d.id)
+                .collect();
+            no_output(format!(
+                "no output device '{wanted}' (the audio system lists: {})",
+                if listed.is_empty() {
+                    "none".into()
+                } else {
+                    listed.join(", ")
+                }
+            ))
+        })
+}
+
+fn no_output(reason: impl std::fmt::Display) -> AudioError {
+    AudioError::NoOutputDevice {
+        reason: reason.to_string(),
+    }
+}
+
+/// `samples` at `from` Hz as `to` Hz, by linear interpolation: enough for listening back
+/// to speech, and only used when the device cannot play 16 kHz itself.
+fn resample_linear(samples: &[f32], from: u32, to: u32) -> Vec<f32> {
+    if from == to || samples.is_empty() {
+        return samples.to_vec();
+    }
+    let ratio = f64::from(from) / f64::from(to);
+    let n = (samples.len() as f64 / ratio).floor() as usize;
+    (0..n)
+        .map(|i| {
+            let x = i as f64 * ratio;
+            let j = x.floor() as usize;
+            let frac = (x - j as f64) as f32;
+            let a = samples[j];
+            let b = samples.get(j + 1).copied().unwrap_or(a);
+            a + (b - a) * frac
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn linear_resampling_keeps_duration_and_shape() {
+        let ramp: Vec<f32> = (0..160).map(|i| i as f32 / 160.0).collect();
+        let up = resample_linear(&ramp, 16_000, 48_000);
+        assert_eq!(up.len(), 480);
+        assert!((up[3] - ramp[1]).abs() < 1e-6);
+        assert!((up[4] - (ramp[1] + (ramp[2] - ramp[1]) / 3.0)).abs() < 1e-6);
+        assert_eq!(resample_linear(&ramp, 16_000, 16_000), ramp);
+    }
+}
