@@ -31,15 +31,7 @@ pub struct ListenArgs {
 
 pub fn run(args: ListenArgs) -> anyhow::Result<()> {
     if args.list_microphones {
-        let devices = tamer_audio::input_devices()?;
-        if devices.is_empty() {
-            anyhow::bail!("the audio system lists no input device: connect a microphone");
-        }
-        for device in devices {
-            let default = if device.is_default { " (default)" } else { "" };
-            println!("{}\t{}{default}", device.id, device.name);
-        }
-        return Ok(());
+        return super::print_devices(tamer_audio::input_devices()?, "input device (microphone)");
     }
     let models = ModelsDir::resolve(args.whisper.models_dir.clone());
     let mut pipeline = SpeechPipeline::installed(&models, args.whisper.config())?;

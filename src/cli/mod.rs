@@ -103,3 +103,16 @@ pub fn build() -> tamer_study::Build {
         git_commit: (!commit.is_empty()).then(|| commit.to_owned()),
     }
 }
+
+/// Prints audio devices a line each (id, tab, name), as `listen --list-microphones` and
+/// `replay --list-speakers` do; `kind` names them when there are none.
+fn print_devices(devices: Vec<tamer_audio::AudioDevice>, kind: &str) -> anyhow::Result<()> {
+    if devices.is_empty() {
+        anyhow::bail!("the audio system lists no {kind}: connect one");
+    }
+    for device in devices {
+        let default = if device.is_default { " (default)" } else { "" };
+        println!("{}\t{}{default}", device.id, device.name);
+    }
+    Ok(())
+}

@@ -50,15 +50,7 @@ pub struct ReplayArgs {
 
 pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     if args.list_speakers {
-        let devices = tamer_audio::output_devices()?;
-        if devices.is_empty() {
-            anyhow::bail!("the audio system lists no output device: connect a speaker");
-        }
-        for device in devices {
-            let default = if device.is_default { " (default)" } else { "" };
-            println!("{}\t{}{default}", device.id, device.name);
-        }
-        return Ok(());
+        return super::print_devices(tamer_audio::output_devices()?, "output device (speaker)");
     }
     let started = Instant::now();
     let log = args.log.as_ref().expect("clap requires the log");

@@ -30,6 +30,7 @@
 //! # Ok::<(), tamer_audio::AudioError>(())
 //! ```
 
+mod devices;
 mod error;
 mod level;
 mod mic;
@@ -42,11 +43,12 @@ mod vad;
 mod wav;
 
 pub use crossbeam_channel;
+pub use devices::{AudioDevice, InputDevice, OutputDevice, input_devices, output_devices};
 pub use error::AudioError;
 pub use level::Level;
-pub use mic::{Clock, InputDevice, MicConfig, Microphone, SILENT_DEVICE_TIMEOUT, input_devices};
+pub use mic::{Clock, MicConfig, Microphone, SILENT_DEVICE_TIMEOUT};
 pub use pipeline::{CaptureEvent, CapturePipeline, LEVEL_INTERVAL_S, SegmentMode};
-pub use playback::{OutputDevice, Speaker, output_devices};
+pub use playback::Speaker;
 pub use ptt::{HISTORY_S, PushToTalk, PushToTalkConfig};
 pub use replay::{Replay, replay_wav};
 pub use vad::{Utterance, VadConfig, VadEvent, VoiceActivityDetector};

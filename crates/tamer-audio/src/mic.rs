@@ -16,11 +16,12 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
+use cpal::traits::{DeviceTrait, StreamTrait};
 use cpal::{ErrorKind, FromSample, SampleFormat, SizedSample};
 use crossbeam_channel::{Receiver, Sender, bounded, select, unbounded};
 
 use crate::AudioError;
+use crate::devices::{self, Direction};
 use crate::pipeline::{CaptureEvent, CapturePipeline, SegmentMode};
 
 /// The caller's clock in seconds, read when capture starts and on push-to-talk presses.
@@ -57,70 +58,6 @@ impl MicConfig {
 }
 
 /// An input device the audio system lists, for a microphone picker.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct InputDevice {
-    /// cpal's persistent id (`host:device`, e.g. `alsa:pulse`): what a picker remembers and
-    /// [`MicConfig::on_device`] takes.
-    pub id: String,
-    /// The name to show.
-    pub name: String,
-    /// Whether it is the system's default input.
-    pub is_default: bool,
-}
-
-/// The input devices of the default audio host, the default first.
-///
-/// Fails with [`AudioError::NoInputDevice`] when the host cannot list devices at all; an
-/// empty list means there is no microphone.
-pub fn input_devices() -> Result<Vec<InputDevice>, AudioError> {
-    let host = cpal::default_host();
-    let default = host.default_input_device().and_then(|d| d.id().ok());
-    let mut devices: Vec<InputDevice> = host
-        .input_devices()
-        .map_err(|e| no_device(format!("listing input devices: {e}")))?
-        .filter_map(|device| {
-            let id = device.id().ok()?;
-            Some(InputDevice {
-                is_default: default.as_ref() == Some(&id),
-                id: id.to_string(),
-                name: device.to_string(),
-            })
-        })
-        .collect();
-    devices.sort_by_key(|d| !d.is_default);
-    Ok(devices)
-}
-
-/// The device `wanted` names (an [`InputDevice::id`]), or the default input device.
-fn find_device(wanted: Option<&str>) -> Result<cpal::Device, AudioError> {
-    let host = cpal::default_host();
-    let Some(wanted) = wanted else {
-        return host
-            .default_input_device()
-            .ok_or_else(|| no_device("the audio system lists no input device"));
-    };
-    let found = wanted
-        .parse::<cpal::DeviceId>()
-        .ok()
-        .and_then(|id| host.device_by_id(&id))
-        .filter(|d| d.supports_input());
-    found.ok_or_else(|| {
-        let listed: Vec<String> = input_devices()
-            .unwrap_or_default()
-            .into_iter()
-            .map(|d| d.id)
-            .collect();
-        no_device(format!(
-            "no input device '{wanted}' (the audio system lists: {})",
-            if listed.is_empty() {
-                "none".to_string()
-            } else {
-                listed.join(", ")
-            }
-        ))
-    })
-}
-
 impl Default for MicConfig {
     /// The default device and detector settings; times are seconds since this call.
     fn default() -> Self {
@@ -243,9 +180,7 @@ impl Drop for Microphone {
 }
 
 fn no_device(reason: impl std::fmt::Display) -> AudioError {
-    AudioError::NoInputDevice {
-        reason: reason.to_string().trim_end_matches('.').to_string(),
-    }
+    Direction::Input.missing(reason)
 }
 
 /// Owns the cpal stream (which must stay on the thread that made it) and runs the pipeline.
@@ -258,7 +193,7 @@ fn capture_thread(
     let (chunk_tx, chunks) = bounded::<Chunk>(256);
     let (fail_tx, failures) = bounded::<cpal::Error>(4);
     let started = (|| {
-        let device = find_device(config.device.as_deref())?;
+        let device = devices::find(Direction::Input, config.device.as_deref())?;
         let name = device.to_string();
         let supported = device
             .default_input_config()

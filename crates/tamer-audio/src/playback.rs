@@ -9,42 +9,12 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
+use cpal::traits::{DeviceTrait, StreamTrait};
 use crossbeam_channel::bounded;
 
 use crate::SAMPLE_RATE;
+use crate::devices::{self, Direction};
 use crate::{Audio16k, AudioError};
-
-/// An output device, as [`output_devices`] lists it.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct OutputDevice {
-    /// cpal's persistent id (`host:device`, e.g. `alsa:pulse`), what [`Speaker::open`] takes.
-    pub id: String,
-    /// The name to show.
-    pub name: String,
-    /// Whether it is the system's default output.
-    pub is_default: bool,
-}
-
-/// The output devices of the default audio host, the default first.
-pub fn output_devices() -> Result<Vec<OutputDevice>, AudioError> {
-    let host = cpal::default_host();
-    let default = host.default_output_device().and_then(|d| d.id().ok());
-    let mut devices: Vec<OutputDevice> = host
-        .output_devices()
-        .map_err(|e| no_output(format!("listing output devices: {e}")))?
-        .filter_map(|device| {
-            let id = device.id().ok()?;
-            Some(OutputDevice {
-                is_default: default.as_ref() == Some(&id),
-                id: id.to_string(),
-                name: device.to_string(),
-            })
-        })
-        .collect();
-    devices.sort_by_key(|d| !d.is_default);
-    Ok(devices)
-}
 
 /// Samples waiting to be played, mono at the device's rate.
 type Queue = Arc<Mutex<VecDeque<f32>>>;
@@ -137,7 +107,7 @@ fn open_stream(
     wanted: Option<&str>,
     queue: Queue,
 ) -> Result<(cpal::Stream, String, u32), AudioError> {
-    let device = find_output(wanted)?;
+    let device = devices::find(Direction::Output, wanted)?;
     let name = device.to_string();
     let fail = |e: &dyn std::fmt::Display| no_output(format!("output device '{name}': {e}"));
     let supported = device
@@ -191,40 +161,8 @@ fn open_stream(
     Ok((stream, name, config.sample_rate))
 }
 
-/// The device `wanted` names, or the default output device.
-fn find_output(wanted: Option<&str>) -> Result<cpal::Device, AudioError> {
-    let host = cpal::default_host();
-    let Some(wanted) = wanted else {
-        return host
-            .default_output_device()
-            .ok_or_else(|| no_output("the audio system lists no output device"));
-    };
-    wanted
-        .parse::<cpal::DeviceId>()
-        .ok()
-        .and_then(|id| host.device_by_id(&id))
-        .filter(|d| d.supports_output())
-        .ok_or_else(|| {
-            let listed: Vec<String> = output_devices()
-                .unwrap_or_default()
-                .into_iter()
-                .map(|d| d.id)
-                .collect();
-            no_output(format!(
-                "no output device '{wanted}' (the audio system lists: {})",
-                if listed.is_empty() {
-                    "none".into()
-                } else {
-                    listed.join(", ")
-                }
-            ))
-        })
-}
-
 fn no_output(reason: impl std::fmt::Display) -> AudioError {
-    AudioError::NoOutputDevice {
-        reason: reason.to_string(),
-    }
+    Direction::Output.missing(reason)
 }
 
 /// `samples` at `from` Hz as `to` Hz, by linear interpolation: enough for listening back
