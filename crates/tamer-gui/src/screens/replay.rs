@@ -349,11 +349,13 @@ impl ReplayApp {
                         ui.label(format!("Playing: {heard}"));
                     }
                 }
-                Sound::Failed(why) => {
-                    ui.colored_label(Color32::from_rgb(200, 120, 0), format!("No sound: {why}"));
-                }
+                Sound::Failed(_) => {}
             }
         });
+        // On a line of its own, where the whole reason wraps.
+        if let Sound::Failed(why) = &self.sound {
+            ui.colored_label(Color32::from_rgb(200, 120, 0), format!("No sound: {why}"));
+        }
         if let Some(bytes) = self.recording.torn_bytes {
             ui.colored_label(
                 Color32::from_rgb(200, 120, 0),
