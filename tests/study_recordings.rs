@@ -169,6 +169,25 @@ fn every_utterance_is_kept_as_a_wav_named_by_the_log_and_the_export_and_deleted_
         assert_eq!(copy, original.unwrap(), "{cell}");
     }
     assert_eq!(wavs(&out).len(), named.len());
+
+    // The export holds each log whole, and the replay viewer finds the log's recordings in
+    // the export's audio folder.
+    let copied = out.join("sessions/short/P01/session.jsonl");
+    assert_eq!(
+        std::fs::read(&copied).unwrap(),
+        std::fs::read(folder.join("session.jsonl")).unwrap()
+    );
+    let clips = tamer_gui::recording::Recording::open(&copied)
+        .unwrap()
+        .utterance_clips();
+    assert_eq!(clips.len(), named.len());
+    for clip in &clips {
+        assert!(
+            clip.path.starts_with(out.join("audio/short/P01")),
+            "{}",
+            clip.path.display()
+        );
+    }
     let codebook: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("codebook.json")).unwrap()).unwrap();
     let feedback_table = codebook["tables"]

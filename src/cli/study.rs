@@ -554,6 +554,10 @@ pub fn export_logs(data_dir: &Path, out: &Path, recordings: Recordings) -> anyho
         ),
         Recordings::Exclude => println!("  recordings left out"),
     }
+    println!(
+        "  session logs in {} (tamer-lab replay opens them)",
+        out.join(tamer_study::export::SESSIONS_DIR).display()
+    );
     Ok(())
 }
 

@@ -218,7 +218,9 @@ impl Recording {
     }
 
     /// The utterances whose audio the session saved, in time order: each WAV beside the
-    /// log (`audio/<block>-<seq>.wav`), with its speech onset and what was heard.
+    /// log (`audio/<block>-<seq>.wav`), or in the export's `audio/` for a log an export
+    /// copied, with its speech onset and what was heard; those whose file is not there are
+    /// left out.
     pub fn utterance_clips(&self) -> Vec<UtteranceClip> {
         let folder = self.path.parent().unwrap_or(Path::new("."));
         let mut clips: Vec<UtteranceClip> = (self.records.iter())
@@ -237,11 +239,17 @@ impl Recording {
                 } => Some((*onset, audio, format!("({reason})"))),
                 _ => None,
             })
-            .map(|(onset, audio, heard)| UtteranceClip {
-                onset,
-                path: folder.join(audio),
-                heard,
+            .map(|(onset, audio, heard)| {
+                // Beside the log as the session wrote it, or in an export's audio folder.
+                let beside = folder.join(audio);
+                let path = match tamer_study::export::exported_recording(&self.path, audio) {
+                    Some(exported) if !beside.is_file() => exported,
+                    _ => beside,
+                };
+                UtteranceClip { onset, path, heard }
             })
+            // An export copies only the recordings of its rows (not of discarded speech).
+            .filter(|clip| clip.path.is_file())
             .collect();
         clips.sort_by(|a, b| a.onset.total_cmp(&b.onset));
         clips

@@ -14,6 +14,10 @@
 //! [`Recordings::Exclude`] (`--without-recordings`, to share data without the
 //! participants' voices) the column is empty and no audio is written.
 //!
+//! Each session log read is copied whole to `<out>/sessions/<protocol>/<participant>/`
+//! ([`SESSIONS_DIR`]), so `tamer-lab replay` can show an exported session as it ran; the
+//! replay finds its recordings in `<out>/audio/` ([`exported_recording`]).
+//!
 //! In `feedback.csv`, `time` is when the feedback is credited from (the key press, or the
 //! speech onset), `arrived` when it reached the learner, `step` the agent's step counter
 //! then, and `oracle_value` the domain oracle's verdict (tamer-teacher, [-2, 2]) on the last
@@ -36,6 +40,29 @@ use tamer_teacher::Oracle;
 
 /// A logged step: its time, observation and action (what the oracle judges).
 type ShownStep = (f64, Vec<f64>, usize);
+
+/// The folder of an export that holds a copy of each session log.
+pub const SESSIONS_DIR: &str = "sessions";
+
+/// Where an export holds the recording that a copied log (in [`SESSIONS_DIR`]) names as
+/// `audio` (`audio/<file>`, relative to the log's folder): the file's copy under
+/// `<out>/audio/<protocol>/<participant>/`. `None` when `log` is not in an export's layout.
+pub fn exported_recording(log: &Path, audio: &str) -> Option<PathBuf> {
+    let participant = log.parent()?;
+    let protocol = participant.parent()?;
+    let sessions = protocol.parent()?;
+    if sessions.file_name()? != SESSIONS_DIR {
+        return None;
+    }
+    Some(
+        sessions
+            .parent()?
+            .join(crate::recordings::AUDIO_DIR)
+            .join(protocol.file_name()?)
+            .join(participant.file_name()?)
+            .join(Path::new(audio).file_name()?),
+    )
+}
 
 /// Whether an export carries the participants' voices.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -352,6 +379,7 @@ pub fn export(
                 continue;
             }
         };
+        copy_log(log, out)?;
         let records = contents.records;
         let dropped = superseded(&records);
         let mut p = Participant::default();
@@ -776,6 +804,21 @@ pub fn export(
     })
 }
 
+/// Copies `log` (`<data>/<protocol>/<participant>/session.jsonl`) whole to
+/// `<out>/sessions/<protocol>/<participant>/`.
+fn copy_log(log: &Path, out: &Path) -> Result<(), StudyError> {
+    let participant = log.parent().unwrap_or(Path::new("."));
+    let protocol = participant.parent().and_then(Path::file_name);
+    let folder = out
+        .join(SESSIONS_DIR)
+        .join(protocol.unwrap_or_default())
+        .join(participant.file_name().unwrap_or_default());
+    std::fs::create_dir_all(&folder).map_err(StudyError::io(&folder))?;
+    let target = folder.join(LOG_FILE);
+    std::fs::copy(log, &target).map_err(StudyError::io(&target))?;
+    Ok(())
+}
+
 /// Records a participant-level score under its bare name, or `<instrument>_<name>` when
 /// another form already used the name.
 /// An ordered choice gives its rank under its name and the choice under `<name>_label`;
@@ -817,6 +860,18 @@ fn covariate(p: &mut Participant, instrument: &str, name: &str, value: String) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_copied_logs_recordings_are_found_in_the_exports_audio_folder() {
+        let log = Path::new("out/sessions/demo/P01/session.jsonl");
+        assert_eq!(
+            exported_recording(log, "audio/nlp-000042.wav"),
+            Some(PathBuf::from("out/audio/demo/P01/nlp-000042.wav"))
+        );
+        // A log where the session wrote it is not in an export's layout.
+        let log = Path::new("study_data/demo/P01/session.jsonl");
+        assert_eq!(exported_recording(log, "audio/nlp-000042.wav"), None);
+    }
 
     #[test]
     fn numbers_print_plainly_and_missing_is_empty() {

@@ -156,7 +156,8 @@ impl ReplayApp {
                 tracing::info!(clip = %clip.path.display(), "replay: playing an utterance");
                 *heard = Some(clip.heard.clone());
             }
-            Err(e) => self.sound = Sound::Failed(crate::error_text(&e)),
+            // One damaged file silences that utterance, not the rest of the replay.
+            Err(e) => *heard = Some(format!("nothing: {}", crate::error_text(&e))),
         }
     }
 
