@@ -51,6 +51,10 @@ pub struct AdviceConfig {
     /// (Euclidean, each dimension divided by its range); 0 follows it for `follow_steps`
     /// whatever happens.
     pub follow_radius: f64,
+    /// Seconds before the onset whose states the advice is credited to, uniformly: "go
+    /// left" usually holds for a stretch, not only where a verdict would land. 0 (the
+    /// default) credits the feedback's window (`credit`).
+    pub credit_seconds: f64,
     /// The label H is trained towards for the advised action.
     pub advised_label: f64,
     /// The label H is trained towards for every other action at the same states.
@@ -67,6 +71,7 @@ impl Default for AdviceConfig {
             enabled: false,
             follow_steps: 10,
             follow_radius: 0.0,
+            credit_seconds: 0.0,
             advised_label: 1.0,
             other_label: -1.0,
             train_followed: true,
@@ -546,6 +551,7 @@ impl LearnerConfig {
         positive("target.eps_decay", t.eps_decay)?;
         let a = &self.advice;
         non_negative("advice.follow_radius", a.follow_radius)?;
+        non_negative("advice.credit_seconds", a.credit_seconds)?;
         for (field, label) in [
             ("advice.advised_label", a.advised_label),
             ("advice.other_label", a.other_label),
@@ -894,6 +900,10 @@ mod tests {
                 "evaluation_average_tau",
             ),
             (|c| c.advice.follow_radius = -1.0, "advice.follow_radius"),
+            (
+                |c| c.advice.credit_seconds = f64::NAN,
+                "advice.credit_seconds",
+            ),
             (|c| c.advice.advised_label = 3.0, "advice.advised_label"),
             (|c| c.advice.other_label = 1.0, "advice.advised_label"),
             (

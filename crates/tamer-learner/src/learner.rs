@@ -350,6 +350,12 @@ impl Learner {
     /// The recorded pairs a verdict given at `time` is credited to, with their weights c_t:
     /// the configured window over the pairs of the episode on screen at `time`.
     fn credited(&self, time: f64) -> Vec<(Experience, f64)> {
+        self.credited_in(time, None)
+    }
+
+    /// [`Learner::credited`], or with `span` `(min_delay, max_delay)`: uniform over the
+    /// states shown in `[time - max_delay, time - min_delay]`.
+    fn credited_in(&self, time: f64, span: Option<(f64, f64)>) -> Vec<(Experience, f64)> {
         let on_screen = self
             .history
             .iter()
@@ -372,14 +378,15 @@ impl Learner {
             None => (0, Vec::new()),
         };
         let c = &self.config.credit;
-        let credited = match c.window {
-            CreditWindow::Steps => step_credit(
+        let credited = match (span, c.window) {
+            (Some((min_delay, max_delay)), _) => time_credit(&times, time, min_delay, max_delay),
+            (None, CreditWindow::Steps) => step_credit(
                 &times,
                 time,
                 c.steps,
                 c.step_weight.unwrap_or(1.0 / c.steps as f64),
             ),
-            CreditWindow::Time => time_credit(&times, time, c.min_delay, c.max_delay),
+            (None, CreditWindow::Time) => time_credit(&times, time, c.min_delay, c.max_delay),
         };
         credited
             .into_iter()
@@ -422,7 +429,11 @@ impl Learner {
             from: self.history.back().map(|e| e.obs),
             visited: Vec::new(),
         });
-        let credited = self.credited(advice.time);
+        let credited = if config.credit_seconds > 0.0 {
+            self.credited_in(advice.time, Some((0.0, config.credit_seconds)))
+        } else {
+            self.credited(advice.time)
+        };
         let report = self.report(credited.len(), None);
         if credited.is_empty() {
             return Ok(report);
@@ -1163,6 +1174,28 @@ mod tests {
                 assert!((now - theta).abs() < 1e-6);
             }
         }
+    }
+
+    #[test]
+    fn advice_credits_the_seconds_before_its_onset_when_credit_seconds_is_set() {
+        let credited = |credit_seconds: f64| {
+            let mut config = LearnerConfig::deep_tamer();
+            config.advice.enabled = true;
+            config.advice.credit_seconds = credit_seconds;
+            let mut learner = tiny(config);
+            for i in 0..40 {
+                learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
+            }
+            let advice = AdviceEvent {
+                action: 1,
+                time: 3.95,
+            };
+            learner.give_advice(advice).unwrap().credited_pairs
+        };
+        // The feedback's window: the paper's 10 pairs.
+        assert_eq!(credited(0.0), 10);
+        // Two seconds of steps shown 0.1 s each: 20, or 21 with a part of one at the edge.
+        assert!((20..=21).contains(&credited(2.0)), "{}", credited(2.0));
     }
 
     #[test]
