@@ -201,6 +201,14 @@ fn on_screen<'s>(
     seen.checked_sub(1).map(|i| &steps[i])
 }
 
+/// `<protocol>/<participant>` of a log at `<data>/<protocol>/<participant>/session.jsonl`:
+/// where an export files that session's copies (its log, its recordings).
+fn session_folder(log: &Path) -> PathBuf {
+    let participant = log.parent().unwrap_or(Path::new("."));
+    let protocol = participant.parent().and_then(Path::file_name);
+    Path::new(protocol.unwrap_or_default()).join(participant.file_name().unwrap_or_default())
+}
+
 /// Copies the recordings of an export's rows into `<out>/audio/`, once each.
 struct RecordingCopier {
     out: PathBuf,
@@ -216,13 +224,10 @@ impl RecordingCopier {
         let Some(audio) = audio.filter(|_| self.recordings == Recordings::Include) else {
             return Ok(String::new());
         };
-        let participant = log.parent().unwrap_or(Path::new("."));
-        let source = participant.join(audio);
+        let source = log.parent().unwrap_or(Path::new(".")).join(audio);
         let name = Path::new(audio).file_name().unwrap_or_default();
-        let protocol = participant.parent().and_then(Path::file_name);
         let cell = Path::new(crate::recordings::AUDIO_DIR)
-            .join(protocol.unwrap_or_default())
-            .join(participant.file_name().unwrap_or_default())
+            .join(session_folder(log))
             .join(name);
         if !source.is_file() {
             self.missing.push(source);
@@ -807,12 +812,7 @@ pub fn export(
 /// Copies `log` (`<data>/<protocol>/<participant>/session.jsonl`) whole to
 /// `<out>/sessions/<protocol>/<participant>/`.
 fn copy_log(log: &Path, out: &Path) -> Result<(), StudyError> {
-    let participant = log.parent().unwrap_or(Path::new("."));
-    let protocol = participant.parent().and_then(Path::file_name);
-    let folder = out
-        .join(SESSIONS_DIR)
-        .join(protocol.unwrap_or_default())
-        .join(participant.file_name().unwrap_or_default());
+    let folder = out.join(SESSIONS_DIR).join(session_folder(log));
     std::fs::create_dir_all(&folder).map_err(StudyError::io(&folder))?;
     let target = folder.join(LOG_FILE);
     std::fs::copy(log, &target).map_err(StudyError::io(&target))?;

@@ -424,9 +424,10 @@ impl Session {
         let log = SessionLog::create(&path, participant)?;
         let mut session =
             Self::assemble(protocol, participant, number, order, instruments, log, 0.0);
-        let provenance = session.attach_markers(markers, clock.now(), provenance);
+        let now = clock.now();
+        let provenance = session.attach_markers(markers, now, provenance);
         session.log(
-            clock.now(),
+            now,
             Event::SessionStarted {
                 protocol: session.protocol.id.clone(),
                 protocol_file: session.protocol.source.display().to_string(),

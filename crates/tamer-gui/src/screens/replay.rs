@@ -74,7 +74,7 @@ enum Sound {
     Off,
     /// A speaker, and the clip last started on it.
     On(tamer_audio::Speaker, Option<String>),
-    /// Asked for, but no speaker opened (why), or a clip failed to load.
+    /// Asked for, but no speaker opened (why).
     Failed(String),
 }
 
@@ -127,14 +127,6 @@ impl ReplayApp {
             Err(e) => Sound::Failed(crate::error_text(&e)),
         };
         self
-    }
-
-    /// The clip last started on the speaker, if one is open.
-    pub fn now_playing(&self) -> Option<&str> {
-        match &self.sound {
-            Sound::On(_, heard) => heard.as_deref(),
-            _ => None,
-        }
     }
 
     /// Starts the clips whose onset the playhead passed going from `from` to `to` at 1x.
@@ -342,15 +334,11 @@ impl ReplayApp {
             ));
             ui.toggle_value(&mut self.dashboard_open, "Dashboard")
                 .on_hover_text("The experimenter's figures as of this time (Ctrl+D)");
-            match &self.sound {
-                Sound::Off => {}
-                Sound::On(speaker, heard) => {
-                    ui.label(format!("Sound: {} (at 1x)", speaker.device_name()));
-                    if let Some(heard) = heard.as_ref().filter(|_| speaker.is_playing()) {
-                        ui.label(format!("Playing: {heard}"));
-                    }
+            if let Sound::On(speaker, heard) = &self.sound {
+                ui.label(format!("Sound: {} (at 1x)", speaker.device_name()));
+                if let Some(heard) = heard.as_ref().filter(|_| speaker.is_playing()) {
+                    ui.label(format!("Playing: {heard}"));
                 }
-                Sound::Failed(_) => {}
             }
         });
         // On a line of its own, where the whole reason wraps.
