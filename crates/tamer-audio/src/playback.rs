@@ -14,6 +14,7 @@ use crossbeam_channel::bounded;
 
 use crate::SAMPLE_RATE;
 use crate::devices::{self, Direction};
+use crate::resample::StreamResampler;
 use crate::{Audio16k, AudioError};
 
 /// Samples waiting to be played, mono at the device's rate.
@@ -59,6 +60,9 @@ impl Speaker {
                 return Err(e);
             }
         };
+        // A rate the resampler cannot reach is refused here, not at the first clip.
+        StreamResampler::between(SAMPLE_RATE, rate)
+            .map_err(|e| no_output(format!("output device '{name}': {e}")))?;
         Ok(Self {
             queue,
             name,
@@ -70,7 +74,8 @@ impl Speaker {
 
     /// Plays `audio` now, cutting off whatever was playing.
     pub fn play(&self, audio: &Audio16k) {
-        let samples = resample_linear(&audio.samples, SAMPLE_RATE, self.rate);
+        let samples = to_device_rate(&audio.samples, self.rate)
+            .expect("the device's rate was checked when it opened");
         let mut queue = self.queue.lock().expect("the playback queue");
         queue.clear();
         queue.extend(samples);
@@ -165,24 +170,13 @@ fn no_output(reason: impl std::fmt::Display) -> AudioError {
     Direction::Output.missing(reason)
 }
 
-/// `samples` at `from` Hz as `to` Hz, by linear interpolation: enough for listening back
-/// to speech, and only used when the device cannot play 16 kHz itself.
-fn resample_linear(samples: &[f32], from: u32, to: u32) -> Vec<f32> {
-    if from == to || samples.is_empty() {
-        return samples.to_vec();
-    }
-    let ratio = f64::from(from) / f64::from(to);
-    let n = (samples.len() as f64 / ratio).floor() as usize;
-    (0..n)
-        .map(|i| {
-            let x = i as f64 * ratio;
-            let j = x.floor() as usize;
-            let frac = (x - j as f64) as f32;
-            let a = samples[j];
-            let b = samples.get(j + 1).copied().unwrap_or(a);
-            a + (b - a) * frac
-        })
-        .collect()
+/// `samples` at 16 kHz as `rate` Hz, through the capture path's resampler run the other way.
+fn to_device_rate(samples: &[f32], rate: u32) -> Result<Vec<f32>, AudioError> {
+    let mut resampler = StreamResampler::between(SAMPLE_RATE, rate)?;
+    let mut out = Vec::with_capacity(samples.len() * rate as usize / SAMPLE_RATE as usize + 1);
+    resampler.push(samples, &mut out);
+    resampler.finish(&mut out);
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -190,12 +184,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn linear_resampling_keeps_duration_and_shape() {
-        let ramp: Vec<f32> = (0..160).map(|i| i as f32 / 160.0).collect();
-        let up = resample_linear(&ramp, 16_000, 48_000);
-        assert_eq!(up.len(), 480);
-        assert!((up[3] - ramp[1]).abs() < 1e-6);
-        assert!((up[4] - (ramp[1] + (ramp[2] - ramp[1]) / 3.0)).abs() < 1e-6);
-        assert_eq!(resample_linear(&ramp, 16_000, 16_000), ramp);
+    fn clips_are_resampled_to_the_device_rate_keeping_duration_and_level() {
+        let tone: Vec<f32> = (0..1600)
+            .map(|i| (2.0 * std::f32::consts::PI * 440.0 * i as f32 / 16_000.0).sin())
+            .collect();
+        let up = to_device_rate(&tone, 48_000).unwrap();
+        assert_eq!(up.len(), 4800);
+        let peak = up[480..4320].iter().fold(0.0f32, |m, x| m.max(x.abs()));
+        assert!((0.95..1.05).contains(&peak), "{peak}");
+        assert_eq!(to_device_rate(&tone, 16_000).unwrap(), tone);
     }
 }

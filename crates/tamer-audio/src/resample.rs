@@ -1,7 +1,8 @@
 //! Streaming conversion of mono audio from any sample rate to 16 kHz (rubato's FFT resampler).
 //!
 //! Used both by the live microphone path (blocks of whatever size the device delivers) and by WAV
-//! loading (one long block), so recorded and live audio go through the same filter. The
+//! loading (one long block), so recorded and live audio go through the same filter; playback
+//! runs it the other way, from 16 kHz to the speaker's rate ([`StreamResampler::between`]). The
 //! resampler's own delay is trimmed off, so output sample `k` corresponds exactly to input time
 //! `k / 16000` s: the detector's onset times need no correction.
 
@@ -31,35 +32,42 @@ struct Inner {
 impl StreamResampler {
     /// A resampler from `input_rate` Hz to 16 kHz.
     pub(crate) fn new(input_rate: u32) -> Result<Self, AudioError> {
-        if input_rate == SAMPLE_RATE {
+        Self::between(input_rate, SAMPLE_RATE)
+    }
+
+    /// A resampler from `input_rate` Hz to `output_rate` Hz (each within [`INPUT_RATES`]).
+    pub(crate) fn between(input_rate: u32, output_rate: u32) -> Result<Self, AudioError> {
+        if input_rate == output_rate {
             return Ok(Self { inner: None });
         }
-        let error = |reason: String| AudioError::Resample {
-            rate: input_rate,
-            reason,
-        };
-        if !INPUT_RATES.contains(&input_rate) {
-            return Err(error(format!(
-                "supported input rates are {} to {} Hz",
-                INPUT_RATES.start(),
-                INPUT_RATES.end()
-            )));
+        let error = |rate: u32, reason: String| AudioError::Resample { rate, reason };
+        for rate in [input_rate, output_rate] {
+            if !INPUT_RATES.contains(&rate) {
+                return Err(error(
+                    rate,
+                    format!(
+                        "supported input rates are {} to {} Hz",
+                        INPUT_RATES.start(),
+                        INPUT_RATES.end()
+                    ),
+                ));
+            }
         }
         let fft = Fft::<f32>::new(
             input_rate as usize,
-            SAMPLE_RATE as usize,
+            output_rate as usize,
             CHUNK,
             1,
             1,
             FixedSync::Input,
         )
-        .map_err(|e| error(e.to_string()))?;
+        .map_err(|e| error(input_rate, e.to_string()))?;
         let out_buf = vec![0.0; fft.output_frames_max()];
         let delay_left = fft.output_delay();
         Ok(Self {
             inner: Some(Inner {
                 fft,
-                ratio: f64::from(SAMPLE_RATE) / f64::from(input_rate),
+                ratio: f64::from(output_rate) / f64::from(input_rate),
                 pending: Vec::with_capacity(2 * CHUNK),
                 out_buf,
                 delay_left,
@@ -69,7 +77,7 @@ impl StreamResampler {
         })
     }
 
-    /// Resamples `input` and appends every 16 kHz sample that is ready to `out`.
+    /// Resamples `input` and appends every output sample that is ready to `out`.
     pub(crate) fn push(&mut self, input: &[f32], out: &mut Vec<f32>) {
         let Some(inner) = &mut self.inner else {
             out.extend_from_slice(input);
@@ -86,7 +94,8 @@ impl StreamResampler {
         inner.pending.drain(..used);
     }
 
-    /// Flushes the tail: afterwards `out` has received exactly `ceil(n_in * 16000 / rate)` samples.
+    /// Flushes the tail: afterwards `out` has received exactly `ceil(n_in * output_rate /
+    /// input_rate)` samples.
     pub(crate) fn finish(&mut self, out: &mut Vec<f32>) {
         let Some(inner) = &mut self.inner else {
             return;
