@@ -20,9 +20,9 @@ packages=(
   python3 python3-pip ca-certificates
   mesa-vulkan-drivers libvulkan1 libegl1 libgl1-mesa-dri xvfb xauth
   libx11-6 libx11-xcb1 libxcursor1 libxi6 libxrandr2 libxkbcommon0 libxkbcommon-x11-0
-  # tests/slurm.rs: a one-node Slurm cluster on this machine (scripts/slurm/local-cluster.sh)
+  # tests/integration/slurm.rs: a one-node Slurm cluster on this machine (scripts/slurm/local-cluster.sh)
   slurmctld slurmd slurm-client munge
-  # tests/live_microphone.rs: a PulseAudio null sink as a virtual microphone, which cpal
+  # tests/integration/live_microphone.rs: a PulseAudio null sink as a virtual microphone, which cpal
   # reaches through ALSA's PulseAudio plugin
   pulseaudio pulseaudio-utils libasound2-plugins
 )

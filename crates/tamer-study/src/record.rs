@@ -973,7 +973,7 @@ mod tests {
         assert_eq!(std::fs::metadata(&path).unwrap().len(), valid);
     }
 
-    /// Found by `tests/fuzz_log.rs`: a last record whose `seq` is u64::MAX made resume
+    /// Found by `tests/integration/fuzz_log.rs`: a last record whose `seq` is u64::MAX made resume
     /// overflow (a panic in a debug build; in a release build the next event was numbered 0,
     /// repeating the log's numbers). It is refused as a corrupt line, the log left as it was.
     #[test]
@@ -1000,7 +1000,7 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
     }
 
-    /// Found by `tests/fuzz_log.rs` in a debug build: a log resumed at seq u64::MAX - 1
+    /// Found by `tests/integration/fuzz_log.rs` in a debug build: a log resumed at seq u64::MAX - 1
     /// wrote u64::MAX, then overflowed counting on. The last number is written once and the
     /// next append is refused, the log keeping every number once.
     #[test]

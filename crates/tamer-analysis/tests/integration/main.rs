@@ -1,0 +1,5 @@
+//! tamer-analysis's integration tests: a module per area in one binary, so the crate and its
+//! dependencies are linked once, not once per file.
+
+mod lmertest;
+mod report;

@@ -1,0 +1,217 @@
+//! The GUI driven as a participant and an experimenter would drive it: egui_kittest feeds
+//! clicks and key presses through egui's input path into the real app, whose worker runs the
+//! real study engine on a virtual clock; the tests assert what the screen shows and what the
+//! engine logged.
+
+use crate::common;
+
+use common::{advance, click, harness, repo, shows, sync};
+use egui_kittest::kittest::{NodeT, Queryable};
+use tamer_questionnaires::Response;
+use tamer_study::{Event, FeedbackSource, read_log};
+
+#[test]
+fn start_screen_shows_protocol_order_models_and_keys() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut h, _clock) = harness(
+        &repo().join("study_protocols/demo.json"),
+        data.path(),
+        false,
+    );
+    sync(&mut h);
+    assert!(shows(&h, "tamer-lab: start a session"));
+    // The protocol picker, labelled "Protocol", shows the demo's file and title.
+    let picker = h.get_by_role(egui::accesskit::Role::ComboBox);
+    let picker = format!("{:?}", picker.accesskit_node());
+    assert!(picker.contains("demo.json: Five-minute demo"), "{picker}");
+    assert!(picker.contains("Protocol"), "{picker}");
+    // The demo's fixed order, for the generated first participant.
+    assert!(shows(&h, "Condition order for P01: deep-tamer -> nlp"));
+    // The demo's keys, most positive first, with what they mean.
+    assert!(shows(&h, "Page Up"));
+    assert!(shows(&h, "+2: very good"));
+    assert!(shows(&h, "-1: bad"));
+    assert!(shows(&h, "hold to talk"));
+    // Model status: installed, or the command that installs them.
+    assert!(shows(&h, "Installed.") || shows(&h, "tamer-lab models install"));
+    // Headless: the microphone is off and says so.
+    assert!(shows(&h, "Microphone: off"));
+    let start = h.get_by_label("Start session");
+    assert!(!start.accesskit_node().is_disabled());
+    let resume = h.get_by_label("Resume session");
+    assert!(
+        resume.accesskit_node().is_disabled(),
+        "nothing to resume yet"
+    );
+}
+
+/// Starts the demo session and walks through consent and the practice instructions.
+fn to_practice(h: &mut egui_kittest::Harness<'static, tamer_gui::GuiApp>) {
+    click(h, "Start session");
+    assert!(shows(h, "Welcome"), "the consent screen follows the start");
+    click(h, "I agree: continue");
+    assert!(shows(h, "Practice"));
+    click(h, "Continue");
+    assert!(
+        shows(h, "Practice (Teaching with keys)"),
+        "the practice training screen's HUD"
+    );
+}
+
+#[test]
+fn key_presses_flash_their_value_and_reach_the_engine() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut h, clock) = harness(
+        &repo().join("study_protocols/demo.json"),
+        data.path(),
+        false,
+    );
+    to_practice(&mut h);
+    assert!(shows(&h, "Feedback: -"), "no feedback yet");
+    advance(&mut h, &clock, 1.0);
+
+    h.key_press(egui::Key::ArrowUp);
+    h.run_steps(1);
+    sync(&mut h);
+    assert!(
+        shows(&h, "Feedback +1.0 (key)"),
+        "the flash shows the up arrow's +1"
+    );
+
+    // The flash lasts 1.5 s on the session clock.
+    advance(&mut h, &clock, 1.0);
+    assert!(shows(&h, "Feedback +1.0 (key)"));
+    advance(&mut h, &clock, 0.6);
+    assert!(shows(&h, "Feedback: -"), "the flash is gone after 1.6 s");
+
+    h.key_press(egui::Key::PageDown);
+    h.run_steps(1);
+    sync(&mut h);
+    assert!(shows(&h, "Feedback -2.0 (key)"));
+    // A key the protocol does not map gives no feedback.
+    h.key_press(egui::Key::A);
+    h.run_steps(1);
+    sync(&mut h);
+    assert!(shows(&h, "Feedback -2.0 (key)"));
+
+    let log = h.state().published().session.clone().unwrap().log_path;
+    let feedback: Vec<(f64, f64)> = read_log(&log)
+        .unwrap()
+        .records
+        .iter()
+        .filter_map(|r| match &r.event {
+            Event::Feedback {
+                value,
+                source: FeedbackSource::Key,
+                ..
+            } => Some((r.time, *value)),
+            _ => None,
+        })
+        .collect();
+    // Up at t = 1 s, Page Down at t = 2.6 s, nothing else.
+    assert_eq!(feedback, vec![(1.0, 1.0), (2.6, -2.0)]);
+}
+
+#[test]
+fn experimenter_pause_stops_the_clock_and_abort_is_recorded() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut h, clock) = harness(
+        &repo().join("study_protocols/demo.json"),
+        data.path(),
+        false,
+    );
+    to_practice(&mut h);
+    click(&mut h, "Pause");
+    assert!(shows(&h, "Paused by the experimenter"));
+    advance(&mut h, &clock, 5.0);
+    click(&mut h, "Resume");
+    assert!(!shows(&h, "Paused by the experimenter"));
+    click(&mut h, "Abort");
+    click(&mut h, "Abort session");
+    assert!(shows(&h, "recorded as aborted"));
+    let log = h.state().published().session.clone().unwrap().log_path;
+    let records = read_log(&log).unwrap().records;
+    assert!(matches!(
+        records.last().unwrap().event,
+        Event::SessionAborted
+    ));
+}
+
+#[test]
+fn questionnaire_cannot_be_submitted_incomplete_and_answers_reach_the_engine() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut h, _clock) = harness(
+        &repo().join("study_protocols/demo.json"),
+        data.path(),
+        false,
+    );
+    to_practice(&mut h);
+    // Skip the practice, start the first condition, skip it: its evaluation runs and the
+    // SUS form follows.
+    click(&mut h, "Skip to questionnaire");
+    assert!(shows(&h, "Next: Teaching with keys"));
+    click(&mut h, "Continue");
+    click(&mut h, "Skip to questionnaire");
+    assert!(shows(&h, "Usability (System Usability Scale)"));
+    assert!(shows(&h, "Answered 0 of 10"));
+
+    assert!(h.get_by_label("Submit").accesskit_node().is_disabled());
+    // Answer items 1..9 with 1, 2, 3, 4, 5, 1, 2, 3, 4 (radio labels "1 Strongly
+    // disagree", "2", "3", "4", "5 Strongly agree" per item, so the n-th radio with a
+    // label belongs to item n).
+    let label = |v: i64| match v {
+        1 => "1 Strongly disagree".to_owned(),
+        5 => "5 Strongly agree".to_owned(),
+        v => v.to_string(),
+    };
+    let chosen: Vec<i64> = (0..10).map(|i| i % 5 + 1).collect();
+    for (item, &v) in chosen.iter().enumerate().take(9) {
+        h.get_all_by_role_and_label(egui::accesskit::Role::RadioButton, &label(v))
+            .nth(item)
+            .unwrap()
+            .click();
+        h.run_steps(2);
+    }
+    sync(&mut h);
+    assert!(shows(&h, "Answered 9 of 10"));
+    assert!(h.get_by_label("Submit").accesskit_node().is_disabled());
+    // A click on the disabled button sends nothing.
+    h.get_by_label("Submit").click();
+    h.run_steps(2);
+    sync(&mut h);
+    assert!(shows(&h, "Usability (System Usability Scale)"));
+
+    h.get_all_by_role_and_label(egui::accesskit::Role::RadioButton, &label(chosen[9]))
+        .nth(9)
+        .unwrap()
+        .click();
+    h.run_steps(2);
+    assert!(!h.get_by_label("Submit").accesskit_node().is_disabled());
+    click(&mut h, "Submit");
+    assert!(shows(&h, "Next: Teaching with speaking"));
+
+    let log = h.state().published().session.clone().unwrap().log_path;
+    let records = read_log(&log).unwrap().records;
+    let answers: Vec<_> = records
+        .iter()
+        .filter_map(|r| match &r.event {
+            Event::Questionnaire { answers, .. } => Some(answers.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(answers.len(), 1, "one form accepted");
+    for (i, &v) in chosen.iter().enumerate() {
+        assert_eq!(
+            answers[0].get(&format!("sus{}", i + 1)),
+            Some(&Response::Number(v as f64)),
+            "sus{}",
+            i + 1
+        );
+    }
+    assert!(
+        !records
+            .iter()
+            .any(|r| matches!(r.event, Event::AnswersRejected { .. })),
+        "nothing incomplete was ever sent"
+    );
+}
