@@ -8,7 +8,6 @@
 
 use crate::xvfb;
 use std::path::Path;
-use std::process::Command;
 use tamer_gui::scene::geometry::{hill_height, mountain_car_colors as c, mountain_car_projection};
 
 fn close(p: &image::Rgba<u8>, want: [u8; 3], tol: i32) -> bool {

@@ -1,6 +1,5 @@
 //! Shared by the study tests: a short four-condition protocol, running the binary, reading
 //! the log.
-#![allow(dead_code)]
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -1,5 +1,4 @@
 //! Shared set-up: the real app and worker on a virtual clock, inside an egui_kittest harness.
-#![allow(dead_code)] // each test file uses its own part of the helpers
 
 use egui_kittest::Harness;
 use std::path::{Path, PathBuf};

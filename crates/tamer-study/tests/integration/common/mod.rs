@@ -1,6 +1,5 @@
 //! Helpers shared by the fuzz tests: the case count and hang guard every property runs
 //! under, and (in `mutate`) the edits of protocol and script files.
-#![allow(dead_code)] // each fuzz test uses its own part of the helpers
 
 pub mod mutate;
 
