@@ -215,3 +215,141 @@ fn questionnaire_cannot_be_submitted_incomplete_and_answers_reach_the_engine() {
         "nothing incomplete was ever sent"
     );
 }
+
+/// Presses Tab until the `nth` widget with `role` and `label` has the focus, as a
+/// participant without a mouse would; fails if 200 presses never reach it.
+fn tab_to(
+    h: &mut egui_kittest::Harness<'static, tamer_gui::GuiApp>,
+    role: egui::accesskit::Role,
+    label: &str,
+    nth: usize,
+) {
+    for _ in 0..200 {
+        let target = h
+            .get_all_by_role_and_label(role, label)
+            .nth(nth)
+            .unwrap_or_else(|| panic!("no {role:?} #{nth} labelled {label:?}"))
+            .accesskit_node()
+            .id();
+        let focused = h
+            .query_by(|n| n.is_focused())
+            .map(|n| n.accesskit_node().id());
+        if focused == Some(target) {
+            return;
+        }
+        h.key_press(egui::Key::Tab);
+        h.run_steps(1);
+    }
+    panic!("Tab never reached {role:?} #{nth} labelled {label:?}");
+}
+
+#[test]
+fn a_whole_session_can_be_run_from_the_keyboard_alone() {
+    use common::press;
+    use egui::Key::{ArrowDown, ArrowUp, Enter, Space};
+    use egui::accesskit::Role;
+    let data = tempfile::tempdir().unwrap();
+    let (mut h, clock) = harness(
+        &repo().join("study_protocols/demo.json"),
+        data.path(),
+        false,
+    );
+    sync(&mut h);
+    // Start: Tab to the button, Enter presses it.
+    tab_to(&mut h, Role::Button, "Start session", 0);
+    press(&mut h, Enter);
+    assert!(shows(&h, "Welcome"), "Enter on the focused start button");
+    // Consent and the practice instructions: Enter with nothing focused.
+    press(&mut h, Enter);
+    assert!(shows(&h, "Practice"), "Enter agrees");
+    press(&mut h, Enter);
+    assert!(shows(&h, "Practice (Teaching with keys)"));
+    advance(&mut h, &clock, 1.0);
+    press(&mut h, ArrowUp);
+    advance(&mut h, &clock, 25.0);
+    assert!(shows(&h, "Next: Teaching with keys"), "practice ended");
+    press(&mut h, Enter);
+    advance(&mut h, &clock, 2.0);
+    press(&mut h, ArrowDown);
+    // The 1.5-minute block, then its evaluation runs and the SUS form.
+    advance(&mut h, &clock, 95.0);
+    let label = |v: i64| match v {
+        1 => "1 Strongly disagree".to_owned(),
+        5 => "5 Strongly agree".to_owned(),
+        v => v.to_string(),
+    };
+    for (form, condition_next) in [(0, Some("Next: Teaching with speaking")), (1, None)] {
+        assert!(
+            shows(&h, "Usability (System Usability Scale)"),
+            "form {form} is on screen"
+        );
+        // Tab to each item's chosen radio button and select it with Space.
+        for item in 0..10 {
+            tab_to(
+                &mut h,
+                Role::RadioButton,
+                &label((item + form) % 5 + 1),
+                item as usize,
+            );
+            h.key_press(Space);
+            h.run_steps(2);
+        }
+        assert!(shows(&h, "Answered 10 of 10"));
+        tab_to(&mut h, Role::Button, "Submit", 0);
+        press(&mut h, Enter);
+        if let Some(next) = condition_next {
+            assert!(shows(&h, next), "the form was submitted");
+            press(&mut h, Enter);
+            // The spoken block runs its time (push-to-talk, nobody talks) to its form.
+            advance(&mut h, &clock, 95.0);
+        }
+    }
+    assert!(shows(&h, "Thank you"), "the debrief follows the last form");
+    press(&mut h, Enter);
+    assert!(shows(&h, "Session ended"));
+    tab_to(&mut h, Role::Button, "Back to the start screen", 0);
+    press(&mut h, Enter);
+    assert!(shows(&h, "tamer-lab: start a session"));
+
+    // The log holds the session as the keyboard drove it.
+    let log = tamer_study::log_path(data.path(), "demo", "P01");
+    let records = read_log(&log).unwrap().records;
+    let keys: Vec<f64> = records
+        .iter()
+        .filter_map(|r| match &r.event {
+            Event::Feedback {
+                value,
+                source: FeedbackSource::Key,
+                ..
+            } => Some(*value),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        keys,
+        vec![1.0, -1.0],
+        "the up arrow in practice, the down arrow in the block"
+    );
+    let forms: Vec<_> = records
+        .iter()
+        .filter_map(|r| match &r.event {
+            Event::Questionnaire { answers, .. } => Some(answers.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(forms.len(), 2, "both SUS forms were submitted");
+    for (form, answers) in forms.iter().enumerate() {
+        for item in 0..10 {
+            assert_eq!(
+                answers.get(&format!("sus{}", item + 1)),
+                Some(&Response::Number(((item + form) % 5 + 1) as f64)),
+                "form {form}, sus{}",
+                item + 1
+            );
+        }
+    }
+    assert!(matches!(
+        records.last().unwrap().event,
+        Event::SessionFinished
+    ));
+}
