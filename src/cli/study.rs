@@ -10,7 +10,7 @@ use tamer_models::ModelsDir;
 use tamer_speech::{SpeechPipeline, TranscriberConfig};
 use tamer_study::export::Recordings;
 use tamer_study::headless::TeacherScorer;
-use tamer_study::pilot::{pilot_person, pilot_script};
+use tamer_study::pilot::{PilotPerson, pilot_script};
 use tamer_study::{
     Durability, Event, ParticipantData, Protocol, Provenance, Script, Session, VirtualClock,
     read_log, run_script,
@@ -355,7 +355,8 @@ fn pilot(args: PilotArgs) -> anyhow::Result<()> {
         session.set_durability(Durability::Grouped {
             max_wait: std::time::Duration::from_millis(100),
         });
-        let label = format!("{participant} ({}) ", pilot_person(number));
+        let person = PilotPerson::of(protocol.seed, number);
+        let label = format!("{participant} ({person}) ");
         let summary = drive(&mut session, &mut clock, &script, speech.as_mut(), &label)?;
         let scored = read_log(session.log_path())?
             .records
@@ -363,8 +364,7 @@ fn pilot(args: PilotArgs) -> anyhow::Result<()> {
             .filter(|r| matches!(r.event, Event::UtteranceScored { .. }))
             .count();
         println!(
-            "{participant} ({}): {} key presses, {scored} utterances scored, log {}",
-            pilot_person(number),
+            "{participant} ({person}): {} key presses, {scored} utterances scored, log {}",
             summary.keys,
             session.log_path().display()
         );

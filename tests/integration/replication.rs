@@ -33,7 +33,7 @@ fn a_pilot_of_the_paper_protocol_is_analysed_with_the_papers_model_and_dfs() {
         "bank",
     ]);
     assert!(
-        out.contains("P01 (expert)") && out.contains("P08 (novice)"),
+        out.contains("P01 (expert, skill ") && out.contains("P08 (novice, skill "),
         "{out}"
     );
     let export = dir.path().join("export");

@@ -24,7 +24,7 @@
 //!                  {"at": 3.5, "key": "ArrowUp"},
 //!                  {"at": 9.0, "experimenter": "pause"}],   // pause | resume | skip | abort
 //!       "repeat_every": 12.0,         // replay the events every 12 s until the block ends
-//!       "teacher": {"person": "expert", "seed": 1,          // expert | novice
+//!       "teacher": {"person": "expert", "seed": 1,  // expert | novice | {knobs}
 //!                   "clips": {"positive": ["..wav"], "negative": ["..wav"]},
 //!                   "scorer": "model",                       // | "bank" (without clips)
 //!                   "seconds_per_word": 0.35,
@@ -65,7 +65,7 @@ use tamer_learner::Condition;
 use tamer_questionnaires::Answers;
 use tamer_speech::{SpeechError, SpeechPipeline};
 use tamer_teacher::{
-    BankRatingScorer, Oracle, PersonModel, PhraseBank, SentimentScorer,
+    BankRatingScorer, Oracle, PersonSpec, PhraseBank, SentimentScorer,
     Utterance as TeacherUtterance,
 };
 use tamer_training::participant::{Planned, Voice};
@@ -186,8 +186,9 @@ impl ExperimenterName {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TeacherScript {
-    /// The person preset: `expert` or `novice` (tamer-teacher's [`PersonModel`]).
-    pub person: String,
+    /// The person: a preset's name, `expert` or `novice`, or its knobs (tamer-teacher's
+    /// [`tamer_teacher::PersonModel`]), as a pilot gives each participant their own.
+    pub person: PersonSpec,
     /// Mixed with the participant number and stage so every block reacts differently.
     #[serde(default)]
     pub seed: u64,
@@ -475,8 +476,9 @@ impl Script {
             }
             if let Some(t) = &block.teacher {
                 let at = format!("{at}.teacher");
-                PersonModel::preset(&t.person)
-                    .map_err(|e| invalid(format!("{at}.person"), e.clone()))?;
+                t.person
+                    .model()
+                    .map_err(|e| invalid(format!("{at}.person"), e))?;
                 if !(t.min_gap_seconds.is_finite() && t.min_gap_seconds >= 0.0) {
                     return Err(invalid(
                         format!("{at}.min_gap_seconds"),
@@ -1170,7 +1172,7 @@ fn train(
                 field: "teacher.person".into(),
                 problem,
             };
-            let person = PersonModel::preset(&t.person).map_err(invalid)?;
+            let person = t.person.model().map_err(invalid)?;
             let voice = block.condition().spoken().then(|| {
                 let voice = Voice {
                     bank: PhraseBank::builtin(),

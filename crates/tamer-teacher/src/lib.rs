@@ -7,7 +7,7 @@ mod reaction;
 mod teacher;
 
 pub use oracle::{MountainCarOracle, MountainCarOracleConfig, Oracle, ReachOracle, oracle_for};
-pub use person::PersonModel;
+pub use person::{PersonModel, PersonSpec};
 pub use reaction::{DelayFit, MIN_EVENTS, PracticeLog};
 pub use teacher::{
     AdviceActions, BankRatingScorer, ClipFolder, Phrase, PhraseBank, SentimentScorer,

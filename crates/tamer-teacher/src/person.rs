@@ -1,6 +1,7 @@
 //! Knobs that model how people give feedback, and the two presets.
 
-use serde::{Deserialize, Serialize};
+use serde::de::Error as _;
+use serde::{Deserialize, Deserializer, Serialize};
 
 /// How a simulated person turns the oracle's verdicts into feedback.
 ///
@@ -99,5 +100,84 @@ impl PersonModel {
             }
         }
         Ok(())
+    }
+}
+
+/// A simulated person as a script names one: a preset's name (`"expert"`) or the knobs
+/// themselves (`{"feedback_probability": 0.2}`, the knobs not given being the expert's),
+/// so a pilot can give each participant a person of their own.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum PersonSpec {
+    /// `expert` or `novice`.
+    Preset(String),
+    /// Knobs given one by one.
+    Knobs(PersonModel),
+}
+
+impl<'de> Deserialize<'de> for PersonSpec {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        // Told apart by hand, so that a misspelt knob is named rather than lost in
+        // "did not match any variant".
+        match serde_json::Value::deserialize(deserializer)? {
+            serde_json::Value::String(name) => Ok(Self::Preset(name)),
+            knobs @ serde_json::Value::Object(_) => serde_json::from_value(knobs)
+                .map(Self::Knobs)
+                .map_err(D::Error::custom),
+            other => Err(D::Error::custom(format!(
+                "expected a preset's name (expert or novice) or an object of person knobs, \
+                 found {other}"
+            ))),
+        }
+    }
+}
+
+impl PersonSpec {
+    /// The person, checked: an unknown preset or a knob out of range names itself.
+    pub fn model(&self) -> Result<PersonModel, String> {
+        let model = match self {
+            Self::Preset(name) => PersonModel::preset(name)?,
+            Self::Knobs(knobs) => knobs.clone(),
+        };
+        model.validate()?;
+        Ok(model)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(json: &str) -> Result<PersonModel, String> {
+        serde_json::from_str::<PersonSpec>(json)
+            .map_err(|e| e.to_string())?
+            .model()
+    }
+
+    #[test]
+    fn a_person_is_a_presets_name_or_knobs_over_the_expert() {
+        assert_eq!(spec(r#""novice""#), Ok(PersonModel::novice()));
+        let knobs = spec(r#"{"feedback_probability": 0.6, "wrong_sign_probability": 0.2}"#);
+        let want = PersonModel {
+            feedback_probability: 0.6,
+            wrong_sign_probability: 0.2,
+            ..PersonModel::expert()
+        };
+        assert_eq!(knobs, Ok(want));
+    }
+
+    #[test]
+    fn a_misspelt_knob_an_unknown_preset_and_a_knob_out_of_range_name_themselves() {
+        let misspelt = spec(r#"{"feedback_probabilty": 0.6}"#).unwrap_err();
+        assert!(misspelt.contains("feedback_probabilty"), "{misspelt}");
+        let preset = spec(r#""teacher""#).unwrap_err();
+        assert!(preset.contains("expert or novice"), "{preset}");
+        let range = spec(r#"{"wrong_sign_probability": 1.5}"#).unwrap_err();
+        assert!(
+            range.contains("teacher.wrong_sign_probability is 1.5"),
+            "{range}"
+        );
+        let number = spec("3").unwrap_err();
+        assert!(number.contains("found 3"), "{number}");
     }
 }
