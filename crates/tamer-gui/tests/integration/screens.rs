@@ -10,6 +10,36 @@ use egui_kittest::kittest::{NodeT, Queryable};
 use tamer_questionnaires::Response;
 use tamer_study::{Event, FeedbackSource, read_log};
 
+/// The key feedback in a session log: (session time, value) in the order it was given.
+fn key_feedback(log: &std::path::Path) -> Vec<(f64, f64)> {
+    read_log(log)
+        .unwrap()
+        .records
+        .iter()
+        .filter_map(|r| match &r.event {
+            Event::Feedback {
+                value,
+                source: FeedbackSource::Key,
+                ..
+            } => Some((r.time, *value)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The questionnaire forms a session log accepted, in order.
+fn submitted_forms(log: &std::path::Path) -> Vec<tamer_questionnaires::Answers> {
+    read_log(log)
+        .unwrap()
+        .records
+        .iter()
+        .filter_map(|r| match &r.event {
+            Event::Questionnaire { answers, .. } => Some(answers.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
 #[test]
 fn start_screen_shows_protocol_order_models_and_keys() {
     let data = tempfile::tempdir().unwrap();
@@ -95,21 +125,8 @@ fn key_presses_flash_their_value_and_reach_the_engine() {
     assert!(shows(&h, "Feedback -2.0 (key)"));
 
     let log = h.state().published().session.clone().unwrap().log_path;
-    let feedback: Vec<(f64, f64)> = read_log(&log)
-        .unwrap()
-        .records
-        .iter()
-        .filter_map(|r| match &r.event {
-            Event::Feedback {
-                value,
-                source: FeedbackSource::Key,
-                ..
-            } => Some((r.time, *value)),
-            _ => None,
-        })
-        .collect();
     // Up at t = 1 s, Page Down at t = 2.6 s, nothing else.
-    assert_eq!(feedback, vec![(1.0, 1.0), (2.6, -2.0)]);
+    assert_eq!(key_feedback(&log), vec![(1.0, 1.0), (2.6, -2.0)]);
 }
 
 #[test]
@@ -192,13 +209,7 @@ fn questionnaire_cannot_be_submitted_incomplete_and_answers_reach_the_engine() {
 
     let log = h.state().published().session.clone().unwrap().log_path;
     let records = read_log(&log).unwrap().records;
-    let answers: Vec<_> = records
-        .iter()
-        .filter_map(|r| match &r.event {
-            Event::Questionnaire { answers, .. } => Some(answers.clone()),
-            _ => None,
-        })
-        .collect();
+    let answers = submitted_forms(&log);
     assert_eq!(answers.len(), 1, "one form accepted");
     for (i, &v) in chosen.iter().enumerate() {
         assert_eq!(
@@ -313,30 +324,13 @@ fn a_whole_session_can_be_run_from_the_keyboard_alone() {
 
     // The log holds the session as the keyboard drove it.
     let log = tamer_study::log_path(data.path(), "demo", "P01");
-    let records = read_log(&log).unwrap().records;
-    let keys: Vec<f64> = records
-        .iter()
-        .filter_map(|r| match &r.event {
-            Event::Feedback {
-                value,
-                source: FeedbackSource::Key,
-                ..
-            } => Some(*value),
-            _ => None,
-        })
-        .collect();
+    let keys: Vec<f64> = key_feedback(&log).iter().map(|&(_, value)| value).collect();
     assert_eq!(
         keys,
         vec![1.0, -1.0],
         "the up arrow in practice, the down arrow in the block"
     );
-    let forms: Vec<_> = records
-        .iter()
-        .filter_map(|r| match &r.event {
-            Event::Questionnaire { answers, .. } => Some(answers.clone()),
-            _ => None,
-        })
-        .collect();
+    let forms = submitted_forms(&log);
     assert_eq!(forms.len(), 2, "both SUS forms were submitted");
     for (form, answers) in forms.iter().enumerate() {
         for item in 0..10 {
@@ -348,6 +342,7 @@ fn a_whole_session_can_be_run_from_the_keyboard_alone() {
             );
         }
     }
+    let records = read_log(&log).unwrap().records;
     assert!(matches!(
         records.last().unwrap().event,
         Event::SessionFinished
