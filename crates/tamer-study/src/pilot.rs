@@ -34,8 +34,11 @@ pub const REDRAWN_SHARE: f64 = 0.3;
 
 /// How far a pilot participant's skill shifts their preset: at skill `s` (uniform on
 /// [-1, 1]) they give feedback `FEEDBACK_RANGE^s` times as often, are wrong
-/// `FEEDBACK_RANGE^-s` times as often and react `DELAY_RANGE^-s` times as late.
-const FEEDBACK_RANGE: f64 = 2.0;
+/// `FEEDBACK_RANGE^-s` times as often and react `DELAY_RANGE^-s` times as late. A factor
+/// of 3 spans a novice who reacts to one step in twenty and is wrong three times in ten up
+/// to an expert who reacts to nine steps in ten; with a narrower span the agents' own seed
+/// noise hid who taught them (RESULTS.md, "The paper's replication, simulated").
+const FEEDBACK_RANGE: f64 = 3.0;
 /// See [`FEEDBACK_RANGE`].
 const DELAY_RANGE: f64 = 1.5;
 
@@ -204,10 +207,10 @@ mod tests {
         };
         assert_eq!(at(0.0), PersonModel::novice());
         let (best, worst) = (at(1.0), at(-1.0));
-        assert!((best.feedback_probability - 0.30).abs() < 1e-12);
-        assert!((worst.feedback_probability - 0.075).abs() < 1e-12);
-        assert!((best.wrong_sign_probability - 0.05).abs() < 1e-12);
-        assert!((worst.wrong_sign_probability - 0.20).abs() < 1e-12);
+        assert!((best.feedback_probability - 0.45).abs() < 1e-12);
+        assert!((worst.feedback_probability - 0.05).abs() < 1e-12);
+        assert!((best.wrong_sign_probability - 0.1 / 3.0).abs() < 1e-12);
+        assert!((worst.wrong_sign_probability - 0.30).abs() < 1e-12);
         assert!((best.reaction_delay - 0.4).abs() < 1e-12);
         assert!((worst.reaction_delay - 0.9).abs() < 1e-12);
         assert!(best.validate().is_ok() && worst.validate().is_ok());
