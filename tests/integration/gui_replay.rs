@@ -18,18 +18,7 @@ fn close(p: &image::Rgba<u8>, want: [u8; 3], tol: i32) -> bool {
 
 fn under_xvfb(args: &[&str]) -> Output {
     let _window = xvfb::one_window_at_a_time();
-    let output = xvfb::tamer_lab("1600x900")
-        .args(args)
-        .current_dir(ROOT)
-        .output()
-        .expect("xvfb-run runs (install the xvfb package: scripts/setup.sh)");
-    assert!(
-        output.status.success(),
-        "tamer-lab {args:?} failed: {}\n{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    output
+    xvfb::run_ok(xvfb::tamer_lab("1600x900").args(args).current_dir(ROOT))
 }
 
 /// The demo's key condition alone for 12 s, no practice and no forms, run headless with

@@ -20,29 +20,23 @@ fn demo_session_draws_the_hill_and_the_car_under_xvfb() {
     let dir = tempfile::tempdir().unwrap();
     let shot = dir.path().join("window.png");
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let output = xvfb::tamer_lab("1600x900")
-        .args([
-            "gui",
-            "--participant",
-            "P01",
-            "--auto-advance",
-            "--no-microphone",
-            "--no-speech",
-            "--run-seconds",
-            "6",
-        ])
-        .arg("--data-dir")
-        .arg(dir.path().join("data"))
-        .arg("--screenshot")
-        .arg(&shot)
-        .current_dir(root)
-        .output()
-        .expect("xvfb-run runs (install the xvfb package: scripts/setup.sh)");
-    assert!(
-        output.status.success(),
-        "tamer-lab gui failed: {}\n{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
+    xvfb::run_ok(
+        xvfb::tamer_lab("1600x900")
+            .args([
+                "gui",
+                "--participant",
+                "P01",
+                "--auto-advance",
+                "--no-microphone",
+                "--no-speech",
+                "--run-seconds",
+                "6",
+            ])
+            .arg("--data-dir")
+            .arg(dir.path().join("data"))
+            .arg("--screenshot")
+            .arg(&shot)
+            .current_dir(root),
     );
     // The graphics stack's messages (which adapter drew the window) are in the session's
     // diagnostics file, not lost.

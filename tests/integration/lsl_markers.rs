@@ -208,24 +208,22 @@ fn in_the_window_markers_are_stamped_on_the_inlets_own_clock() {
     let data = dir.path().join("data");
     let name = "tamer-lab test window";
     let inlet = Inlet::start(name, 60);
-    let out = xvfb::tamer_lab("1280x720")
-        .args([
-            "gui",
-            "--participant",
-            "P01",
-            "--auto-advance",
-            "--training-only",
-        ])
-        .args(["--no-microphone", "--no-speech", "--run-seconds", "12"])
-        .args(["--lsl", "--lsl-wait", "30", "--lsl-stream", name])
-        .arg("--data-dir")
-        .arg(&data)
-        .env("TAMER_LAB_CONFIG_DIR", dir.path().join("config"))
-        .current_dir(ROOT)
-        .output()
-        .expect("xvfb-run runs (install the xvfb package: scripts/setup.sh)");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    xvfb::run_ok(
+        xvfb::tamer_lab("1280x720")
+            .args([
+                "gui",
+                "--participant",
+                "P01",
+                "--auto-advance",
+                "--training-only",
+            ])
+            .args(["--no-microphone", "--no-speech", "--run-seconds", "12"])
+            .args(["--lsl", "--lsl-wait", "30", "--lsl-stream", name])
+            .arg("--data-dir")
+            .arg(&data)
+            .env("TAMER_LAB_CONFIG_DIR", dir.path().join("config"))
+            .current_dir(ROOT),
+    );
     let (stream, received) = inlet.finish();
     check_stream(&stream, name);
     let kinds: Vec<String> = received

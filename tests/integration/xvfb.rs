@@ -2,7 +2,7 @@
 //! by looking for a free lock file, so two started together can pick the same one; and the
 //! window tests time lavapipe's frames, which another window on the same two cores skews.
 
-use std::process::Command;
+use std::process::{Command, Output};
 use std::sync::{Mutex, MutexGuard};
 
 static ONE_WINDOW: Mutex<()> = Mutex::new(());
@@ -22,4 +22,19 @@ pub fn tamer_lab(size: &str) -> Command {
         .args(["-a", "-s", &format!("-screen 0 {size}x24")])
         .arg(env!("CARGO_BIN_EXE_tamer-lab"));
     command
+}
+
+/// Runs the window to its end; fails the test, with what it printed, unless it exits
+/// cleanly. Call it while holding [`one_window_at_a_time`].
+pub fn run_ok(command: &mut Command) -> Output {
+    let output = command
+        .output()
+        .expect("xvfb-run runs (install the xvfb package: scripts/setup.sh)");
+    assert!(
+        output.status.success(),
+        "tamer-lab failed: {}\n{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
 }
