@@ -40,6 +40,15 @@ fn submitted_forms(log: &std::path::Path) -> Vec<tamer_questionnaires::Answers> 
         .collect()
 }
 
+/// The label of a SUS radio button: "1 Strongly disagree", "2", "3", "4", "5 Strongly agree".
+fn sus_label(value: i64) -> String {
+    match value {
+        1 => "1 Strongly disagree".to_owned(),
+        5 => "5 Strongly agree".to_owned(),
+        v => v.to_string(),
+    }
+}
+
 #[test]
 fn start_screen_shows_protocol_order_models_and_keys() {
     let data = tempfile::tempdir().unwrap();
@@ -176,14 +185,9 @@ fn questionnaire_cannot_be_submitted_incomplete_and_answers_reach_the_engine() {
     // Answer items 1..9 with 1, 2, 3, 4, 5, 1, 2, 3, 4 (radio labels "1 Strongly
     // disagree", "2", "3", "4", "5 Strongly agree" per item, so the n-th radio with a
     // label belongs to item n).
-    let label = |v: i64| match v {
-        1 => "1 Strongly disagree".to_owned(),
-        5 => "5 Strongly agree".to_owned(),
-        v => v.to_string(),
-    };
     let chosen: Vec<i64> = (0..10).map(|i| i % 5 + 1).collect();
     for (item, &v) in chosen.iter().enumerate().take(9) {
-        h.get_all_by_role_and_label(egui::accesskit::Role::RadioButton, &label(v))
+        h.get_all_by_role_and_label(egui::accesskit::Role::RadioButton, &sus_label(v))
             .nth(item)
             .unwrap()
             .click();
@@ -198,7 +202,7 @@ fn questionnaire_cannot_be_submitted_incomplete_and_answers_reach_the_engine() {
     sync(&mut h);
     assert!(shows(&h, "Usability (System Usability Scale)"));
 
-    h.get_all_by_role_and_label(egui::accesskit::Role::RadioButton, &label(chosen[9]))
+    h.get_all_by_role_and_label(egui::accesskit::Role::RadioButton, &sus_label(chosen[9]))
         .nth(9)
         .unwrap()
         .click();
@@ -284,11 +288,6 @@ fn a_whole_session_can_be_run_from_the_keyboard_alone() {
     press(&mut h, ArrowDown);
     // The 1.5-minute block, then its evaluation runs and the SUS form.
     advance(&mut h, &clock, 95.0);
-    let label = |v: i64| match v {
-        1 => "1 Strongly disagree".to_owned(),
-        5 => "5 Strongly agree".to_owned(),
-        v => v.to_string(),
-    };
     for (form, condition_next) in [(0, Some("Next: Teaching with speaking")), (1, None)] {
         assert!(
             shows(&h, "Usability (System Usability Scale)"),
@@ -299,7 +298,7 @@ fn a_whole_session_can_be_run_from_the_keyboard_alone() {
             tab_to(
                 &mut h,
                 Role::RadioButton,
-                &label((item + form) % 5 + 1),
+                &sus_label((item + form) % 5 + 1),
                 item as usize,
             );
             h.key_press(Space);
