@@ -219,13 +219,19 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
     by_events.target.decay_counts = DecayCounts::FeedbackEvents;
     let mut advice = nlp.clone();
     advice.advice.enabled = true;
+    let mut contrasted = base.clone();
+    contrasted.credit.contrast = 1.0;
+    let mut both_contrasted = nlp.clone();
+    both_contrasted.credit.contrast = 1.0;
     vec![
         ("baseline", base),
+        ("+contrast (the moves not taken, the other way)", contrasted),
         ("+artificial states", artificial),
         ("+target network", target),
         ("both", nlp),
         ("+artificial states, 5% floor", floored),
         ("both, epsilon by verdicts", by_events),
+        ("both, +contrast", both_contrasted),
         ("both, +advice (a spoken teacher advises)", advice),
     ]
 }

@@ -131,6 +131,13 @@ pub struct CreditConfig {
     pub fit_to_teacher: bool,
     /// Width, seconds, of the fitted `time` window, centred on the measured delay.
     pub fit_width: f64,
+    /// How much a verdict on the move taken also trains the moves not taken: at each
+    /// credited state, every other action is trained towards `-h / (actions - 1)` with
+    /// this share of the pair's weight c_t. A person judges a move against what the agent
+    /// could have done instead (feedback as an advantage, MacGlashan et al. 2017), so "good"
+    /// also means "the others were worse", and a sparse verdict orders all the actions at
+    /// its state instead of one. 0 (the default, the paper's) trains only the move taken.
+    pub contrast: f64,
 }
 
 impl CreditConfig {
@@ -293,6 +300,7 @@ impl Default for CreditConfig {
             max_delay: 4.0,
             fit_to_teacher: false,
             fit_width: 0.25,
+            contrast: 0.0,
         }
     }
 }
@@ -478,6 +486,7 @@ impl LearnerConfig {
         }
 
         positive("credit.fit_width", c.fit_width)?;
+        unit_interval("credit.contrast", c.contrast)?;
 
         let r = &self.replay;
         if r.replay_every == 0 {

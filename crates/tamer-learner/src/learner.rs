@@ -311,18 +311,44 @@ impl Learner {
             return Ok(report);
         }
         self.feedback_events += 1;
-        let window = FeedbackWindow {
-            pairs: credited
+        let window = self.feedback_window(event.value, credited);
+        self.learn_from(window, report)
+    }
+
+    /// The window that trains the judged moves towards `h` and, with `credit.contrast`,
+    /// the moves not taken at the same states the other way.
+    fn feedback_window(&self, h: f64, states: Vec<(Experience, f64)>) -> FeedbackWindow {
+        let contrast = self.config.credit.contrast;
+        let actions = self.network.num_actions();
+        let others = if contrast > 0.0 && actions > 1 {
+            actions
+        } else {
+            0
+        };
+        let other_label = -h / (actions.max(2) - 1) as f64;
+        FeedbackWindow {
+            pairs: states
                 .into_iter()
-                .map(|(e, weight)| CreditedPair {
-                    obs: e.obs,
-                    action: e.action,
-                    weight,
-                    h: event.value,
+                .flat_map(|(e, weight)| {
+                    let taken = CreditedPair {
+                        obs: e.obs,
+                        action: e.action,
+                        weight,
+                        h,
+                    };
+                    let not_taken =
+                        (0..others)
+                            .filter(move |&a| a != e.action)
+                            .map(move |action| CreditedPair {
+                                obs: e.obs,
+                                action,
+                                weight: weight * contrast,
+                                h: other_label,
+                            });
+                    std::iter::once(taken).chain(not_taken)
                 })
                 .collect(),
-        };
-        self.learn_from(window, report)
+        }
     }
 
     /// Stores a new window in the buffer and, if configured, trains on it at once.
@@ -950,6 +976,42 @@ mod tests {
             .collect();
         assert_eq!(ran.iter().filter(|r| **r).count(), 2);
         assert!(ran[9] && ran[19]);
+    }
+
+    #[test]
+    fn contrast_trains_the_moves_not_taken_the_other_way() {
+        // Ten pairs at x = 0.25, action 0, each c_t = 0.1; a verdict of +1 with contrast 0.5
+        // also trains action 1 towards -1 / (2 - 1) = -1 with weight 0.05.
+        // H(0.25, 0) = 1.0 and H(0.25, 1) = -0.25, so the loss is
+        // 10 * 0.1 * (1 - 1)^2 + 10 * 0.05 * (-0.25 + 1)^2 = 0.28125.
+        let mut config = LearnerConfig::deep_tamer();
+        config.credit.contrast = 0.5;
+        config.replay.update_on_feedback = false;
+        let mut learner = tiny(config);
+        for i in 0..15 {
+            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
+        }
+        let feedback = FeedbackEvent {
+            value: 1.0,
+            time: 1.45,
+        };
+        learner.give_feedback(feedback).unwrap();
+        let window = learner.buffer.back().unwrap().clone();
+        assert_eq!(window.pairs.len(), 20);
+        let loss = learner.loss(&[&window]).unwrap();
+        assert!((loss - 0.28125).abs() < 1e-6, "{loss}");
+        // Without contrast only the move taken is trained: the loss is 0.
+        let mut learner = tiny(LearnerConfig {
+            replay: learner.config.replay.clone(),
+            ..LearnerConfig::deep_tamer()
+        });
+        for i in 0..15 {
+            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
+        }
+        learner.give_feedback(feedback).unwrap();
+        let window = learner.buffer.back().unwrap().clone();
+        assert_eq!(window.pairs.len(), 10);
+        assert!(learner.loss(&[&window]).unwrap().abs() < 1e-6);
     }
 
     #[test]
