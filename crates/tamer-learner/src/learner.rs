@@ -862,6 +862,15 @@ mod tests {
         .unwrap()
     }
 
+    /// [`tiny`] after `steps` recorded steps at x = 0.25, action 0, 0.1 s apart.
+    fn tiny_after_steps(config: LearnerConfig, steps: usize) -> Learner {
+        let mut learner = tiny(config);
+        for i in 0..steps {
+            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
+        }
+        learner
+    }
+
     fn window(h: f64, pairs: &[(f64, usize, f64)]) -> FeedbackWindow {
         FeedbackWindow {
             pairs: pairs
@@ -948,10 +957,7 @@ mod tests {
     fn feedback_trains_toward_its_value_and_credits_ten_pairs() {
         let mut config = LearnerConfig::nlp();
         config.replay.replay_every = 10;
-        let mut learner = tiny(config);
-        for i in 0..15 {
-            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
-        }
+        let mut learner = tiny_after_steps(config, 15);
         let before = learner.predict(&[0.25]).unwrap()[0];
         let mut report = None;
         for _ in 0..50 {
@@ -987,10 +993,7 @@ mod tests {
         let mut config = LearnerConfig::deep_tamer();
         config.credit.contrast = 0.5;
         config.replay.update_on_feedback = false;
-        let mut learner = tiny(config);
-        for i in 0..15 {
-            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
-        }
+        let mut learner = tiny_after_steps(config, 15);
         let feedback = FeedbackEvent {
             value: 1.0,
             time: 1.45,
@@ -1001,13 +1004,14 @@ mod tests {
         let loss = learner.loss(&[&window]).unwrap();
         assert!((loss - 0.28125).abs() < 1e-6, "{loss}");
         // Without contrast only the move taken is trained: the loss is 0.
-        let mut learner = tiny(LearnerConfig {
-            replay: learner.config.replay.clone(),
-            ..LearnerConfig::deep_tamer()
-        });
-        for i in 0..15 {
-            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
-        }
+        let replay = learner.config.replay.clone();
+        let mut learner = tiny_after_steps(
+            LearnerConfig {
+                replay,
+                ..LearnerConfig::deep_tamer()
+            },
+            15,
+        );
         learner.give_feedback(feedback).unwrap();
         let window = learner.buffer.back().unwrap().clone();
         assert_eq!(window.pairs.len(), 10);
@@ -1018,10 +1022,7 @@ mod tests {
     fn each_replay_runs_updates_per_replay_minibatch_updates() {
         let mut config = LearnerConfig::nlp();
         config.replay.updates_per_replay = 3;
-        let mut learner = tiny(config);
-        for i in 0..15 {
-            learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
-        }
+        let mut learner = tiny_after_steps(config, 15);
         let before = learner
             .give_feedback(FeedbackEvent {
                 value: 1.0,
@@ -1244,10 +1245,7 @@ mod tests {
             let mut config = LearnerConfig::deep_tamer();
             config.advice.enabled = true;
             config.advice.credit_seconds = credit_seconds;
-            let mut learner = tiny(config);
-            for i in 0..40 {
-                learner.record_step(&[0.25], 0, i as f64 * 0.1).unwrap();
-            }
+            let mut learner = tiny_after_steps(config, 40);
             let advice = AdviceEvent {
                 action: 1,
                 time: 3.95,
