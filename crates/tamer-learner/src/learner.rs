@@ -320,11 +320,9 @@ impl Learner {
     fn feedback_window(&self, h: f64, states: Vec<(Experience, f64)>) -> FeedbackWindow {
         let contrast = self.config.credit.contrast;
         let actions = self.network.num_actions();
-        let others = if contrast > 0.0 && actions > 1 {
-            actions
-        } else {
-            0
-        };
+        // With one action the filter below leaves no other, so the label's divisor is only
+        // kept from 0.
+        let others = if contrast > 0.0 { actions } else { 0 };
         let other_label = -h / (actions.max(2) - 1) as f64;
         FeedbackWindow {
             pairs: states
