@@ -1,13 +1,15 @@
 //! Measuring a teacher's reaction delay from their feedback, so that credit can be given
 //! to the moves they were judging ([`tamer_learner::config::CreditConfig::fitted_to`]).
 //!
-//! A feedback at time `t` judged the step on screen at `t - d` for the person's delay `d`.
-//! For each candidate delay, pair every feedback value with the oracle's verdict on the
-//! step shown that long before it; the delay at which the two agree best (Pearson
-//! correlation) is the person's. It needs an oracle, which both environments have, and no
-//! knowledge of the person.
+//! A feedback at time `t` judged the step on screen at `t - d` for the person's delay `d`,
+//! which varies from one press to the next. For each candidate mean and spread of `d`,
+//! pair every feedback value with the oracle's verdict it is expected to carry (the steps
+//! shown before it, weighted by how likely the delay reached each); the mean at which the
+//! two agree best (Pearson correlation) is the person's delay. It needs an oracle, which
+//! both environments have, and no knowledge of the person.
 
 use crate::Oracle;
+use statrs::distribution::{ContinuousCDF, Normal};
 use statrs::statistics::Statistics;
 use tamer_learner::FeedbackEvent;
 
@@ -56,17 +58,22 @@ impl PracticeLog {
 /// The measured delay and how sure it is.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DelayFit {
-    /// Seconds from a step's display to the feedback about it: the middle of the run of
-    /// delays around the best whose agreement is within 10% of it.
+    /// Mean seconds from a step's display to the feedback about it, of the delay
+    /// distribution that fits best.
     pub delay: f64,
-    /// Correlation of feedback and verdict at that delay.
+    /// Correlation of feedback and the verdict expected at that delay.
     pub correlation: f64,
     /// Feedback events it was measured from.
     pub events: usize,
 }
 
-/// Candidate delays are tried every this many seconds.
+/// Candidate mean delays are tried every this many seconds.
 const RESOLUTION: f64 = 0.01;
+
+/// Candidate spreads (standard deviations) of a person's delay, seconds: from the
+/// machine that always judges the same step to a first-time user whose delay varies by
+/// three steps at 10 steps/s.
+const SPREADS: [f64; 5] = [0.02, 0.05, 0.1, 0.2, 0.3];
 
 /// Fewest events a fit is made from; below that the caller keeps its default window.
 pub const MIN_EVENTS: usize = 20;
@@ -74,9 +81,16 @@ pub const MIN_EVENTS: usize = 20;
 /// Longest reaction delay a practice fit considers, seconds.
 const MAX_FITTED_DELAY: f64 = 2.0;
 
-/// Fits the reaction delay, trying delays from 0 to [`MAX_FITTED_DELAY`] seconds. `None` when there
-/// are fewer than [`MIN_EVENTS`] events after the first step, or the feedback agrees with
-/// the oracle at no delay (a correlation of at most 0).
+/// Fits the reaction delay, trying mean delays from 0 to [`MAX_FITTED_DELAY`] seconds,
+/// each with every spread in [`SPREADS`]. `None` when there are fewer than [`MIN_EVENTS`]
+/// events after the first step, or the feedback agrees with the oracle at no delay (a
+/// correlation of at most 0).
+///
+/// A person's delay varies from press to press, so a feedback is compared with the
+/// verdict it is expected to carry: the oracle's verdicts on the steps shown before it,
+/// each weighted by the chance that the delay (normal, truncated at 0) fell in that
+/// step's display. Comparing with the one step at a fixed lag instead lets a
+/// slow, varying teacher's fit land on whichever lag chance favoured.
 fn fit_reaction_delay(
     steps: &[ShownStep],
     events: &[FeedbackEvent],
@@ -93,40 +107,58 @@ fn fit_reaction_delay(
         .collect();
     let values: Vec<f64> = events.iter().map(|e| e.value).collect();
     let candidates = (MAX_FITTED_DELAY / RESOLUTION).floor() as usize + 1;
-    let agreement: Vec<f64> = (0..candidates)
-        .map(|i| {
+    let mut best: Option<(f64, f64)> = None;
+    for spread in SPREADS {
+        for i in 0..candidates {
             let delay = i as f64 * RESOLUTION;
-            let judged: Vec<f64> = events
+            let expected: Vec<f64> = events
                 .iter()
-                .map(|e| {
-                    let shown = steps.partition_point(|s| s.time <= e.time - delay);
-                    verdicts[shown.max(1) - 1]
-                })
+                .map(|e| expected_verdict(steps, &verdicts, e.time, delay, spread))
                 .collect();
-            correlation(&values, &judged)
-        })
-        .collect();
-    let peak = (0..candidates).fold(0, |b, i| if agreement[i] > agreement[b] { i } else { b });
-    let best = agreement[peak];
-    if best.is_nan() || best <= 0.0 {
+            let r = correlation(&values, &expected);
+            if best.is_none_or(|(b, _)| r > b) {
+                best = Some((r, delay));
+            }
+        }
+    }
+    let (correlation, delay) = best?;
+    if correlation.is_nan() || correlation <= 0.0 {
         return None;
     }
-    let close = |i: usize| agreement[i] >= 0.9 * best;
-    let low = (0..=peak)
-        .rev()
-        .take_while(|&i| close(i))
-        .last()
-        .unwrap_or(peak);
-    let high = (peak..candidates)
-        .take_while(|&i| close(i))
-        .last()
-        .unwrap_or(peak);
-    let middle = (low + high) as f64 / 2.0;
     Some(DelayFit {
-        delay: middle * RESOLUTION,
-        correlation: best,
+        delay,
+        correlation,
         events: events.len(),
     })
+}
+
+/// The verdict a feedback at `time` carries if the person's delay is normal with this
+/// mean and spread (truncated at 0): each step shown before `time` weighted by the
+/// chance that the delay fell within its display.
+fn expected_verdict(
+    steps: &[ShownStep],
+    verdicts: &[f64],
+    time: f64,
+    delay: f64,
+    spread: f64,
+) -> f64 {
+    let normal = Normal::new(delay, spread).expect("positive spread");
+    // Steps shown earlier than 5 spreads before the mean delay weigh nothing.
+    let reach = time - delay - 5.0 * spread;
+    let from = steps.partition_point(|s| s.time <= reach).saturating_sub(1);
+    let until = steps.partition_point(|s| s.time <= time);
+    let (mut weighted, mut total) = (0.0, 0.0);
+    for k in from..until {
+        // Step k is the one judged when the delay lies in (time - its end, time - its start].
+        let shortest = steps
+            .get(k + 1)
+            .map_or(0.0, |next| (time - next.time).max(0.0));
+        let longest = time - steps[k].time;
+        let weight = normal.cdf(longest) - normal.cdf(shortest);
+        weighted += weight * verdicts[k];
+        total += weight;
+    }
+    if total > 0.0 { weighted / total } else { 0.0 }
 }
 
 /// Pearson correlation; 0 when either side is constant.
@@ -138,6 +170,9 @@ fn correlation(x: &[f64], y: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::Distribution;
 
     /// Approves action 0 and disapproves action 1.
     struct Likes0;
@@ -147,14 +182,15 @@ mod tests {
         }
     }
 
-    /// 10 steps/s with a pseudo-random action per step, and feedback on every third step
+    /// 10 steps/s with a seeded random action per step, and feedback on every third step
     /// `delay` seconds after it was shown.
     fn session(delay: f64, events: usize) -> (Vec<ShownStep>, Vec<FeedbackEvent>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
         let steps: Vec<ShownStep> = (0..events * 3 + 10)
             .map(|i| ShownStep {
                 time: i as f64 * 0.1,
                 observation: vec![0.0],
-                action: (i * 7 + i / 3) % 5 % 2,
+                action: rng.random_range(0..2),
             })
             .collect();
         let feedback = (0..events)
@@ -177,6 +213,30 @@ mod tests {
         assert!((fit.delay - 0.4).abs() <= 0.011, "{fit:?}");
         assert!(fit.correlation > 0.99, "{fit:?}");
         assert_eq!(fit.events, 40);
+    }
+
+    #[test]
+    fn a_varying_delay_is_fitted_at_its_mean() {
+        // A slow, varying person: 0.6 s on average, sd 0.2 s (two steps either way), 80
+        // events, in 12 draws. The step judged at a 0.6 s delay is the one shown 0.5-0.6 s
+        // before; every fit must land within two steps (0.2 s) of its middle, not on
+        // whichever single lag a draw favoured.
+        let delays = rand_distr::Normal::new(0.6_f64, 0.2).unwrap();
+        for seed in 0..12 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let (steps, _) = session(0.0, 80);
+            let events: Vec<FeedbackEvent> = (0..80)
+                .map(|j| {
+                    let judged = &steps[j * 3 + 10];
+                    FeedbackEvent {
+                        value: Likes0.judge(&judged.observation, judged.action),
+                        time: judged.time + delays.sample(&mut rng).max(0.0),
+                    }
+                })
+                .collect();
+            let fit = fit_reaction_delay(&steps, &events, &Likes0).unwrap();
+            assert!((fit.delay - 0.55).abs() <= 0.2, "draw {seed}: {fit:?}");
+        }
     }
 
     #[test]

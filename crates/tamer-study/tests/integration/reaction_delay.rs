@@ -7,15 +7,16 @@ fn protocols_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols")
 }
 
-/// Practice of three 200-step MountainCar episodes, then one deep-tamer episode.
-fn protocol() -> Protocol {
+/// Practice of `practice_episodes` 200-step MountainCar episodes, then one deep-tamer
+/// episode.
+fn protocol(practice_episodes: u32) -> Protocol {
     let text = serde_json::json!({
         "id": "delay", "title": "delay",
         "domain": {"env": "mountain-car", "params": {"max_episode_steps": 200}},
         "step_rate_hz": 10.0, "seed": 5,
         "conditions": [{"condition": "deep-tamer"}],
         "order": {"policy": "fixed"},
-        "practice": {"iterations": 3, "condition": "deep-tamer"},
+        "practice": {"iterations": practice_episodes, "condition": "deep-tamer"},
         "training": {"episodes": 1},
         "evaluation": {"runs": 1},
         "pauses": {"key_pause_seconds": 2.0},
@@ -27,9 +28,9 @@ fn protocol() -> Protocol {
 }
 
 /// The fitted delay and the credited pairs of each feedback (practice, condition).
-fn run(person: &str) -> (Option<f64>, Vec<usize>, Vec<usize>) {
+fn run(person: &str, practice_episodes: u32) -> (Option<f64>, Vec<usize>, Vec<usize>) {
     let dir = tempfile::tempdir().unwrap();
-    let protocol = protocol();
+    let protocol = protocol(practice_episodes);
     let script =
         serde_json::json!({"blocks": {"default": {"teacher": {"person": person, "seed": 2}}}});
     let script =
@@ -69,7 +70,7 @@ fn run(person: &str) -> (Option<f64>, Vec<usize>, Vec<usize>) {
 fn practice_fits_the_credit_window_to_the_teachers_reaction_delay() {
     // The expert reacts 0.25 s (sd 0.05) after a step is shown; at 10 steps/s the step it
     // judged is the one shown 0.15-0.25 s before its key press.
-    let (delay, practice, condition) = run("expert");
+    let (delay, practice, condition) = run("expert", 3);
     let delay = delay.expect("practice gave enough feedback to fit");
     assert!((0.12..=0.28).contains(&delay), "expert delay {delay}");
     // Practice credits the paper's ten pairs; the condition a 0.3 s window: 3 or 4 pairs.
@@ -81,8 +82,9 @@ fn practice_fits_the_credit_window_to_the_teachers_reaction_delay() {
         "{condition:?}"
     );
 
-    // The novice reacts 0.6 s (sd 0.2) after the step.
-    let (novice, _, _) = run("novice");
+    // The novice reacts 0.6 s (sd 0.2) after the step, and half as often: three episodes
+    // of their feedback leave the fit to chance, so they practise the protocols' ten.
+    let (novice, _, _) = run("novice", 10);
     let novice = novice.expect("fitted");
     assert!((0.4..=0.75).contains(&novice), "novice delay {novice}");
 }
