@@ -219,19 +219,29 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
     by_events.target.decay_counts = DecayCounts::FeedbackEvents;
     let mut advice = nlp.clone();
     advice.advice.enabled = true;
+    // Contrast is on in MountainCar's presets and off in the arm's: the row flips it.
+    let flipped = 1.0 - base.credit.contrast;
+    let (contrast_row, both_contrast_row) = if flipped > 0.0 {
+        (
+            "+contrast (the moves not taken, the other way)",
+            "both, +contrast",
+        )
+    } else {
+        ("baseline without contrast", "both without contrast")
+    };
     let mut contrasted = base.clone();
-    contrasted.credit.contrast = 1.0;
+    contrasted.credit.contrast = flipped;
     let mut both_contrasted = nlp.clone();
-    both_contrasted.credit.contrast = 1.0;
+    both_contrasted.credit.contrast = flipped;
     vec![
         ("baseline", base),
-        ("+contrast (the moves not taken, the other way)", contrasted),
+        (contrast_row, contrasted),
         ("+artificial states", artificial),
         ("+target network", target),
         ("both", nlp),
         ("+artificial states, 5% floor", floored),
         ("both, epsilon by verdicts", by_events),
-        ("both, +contrast", both_contrasted),
+        (both_contrast_row, both_contrasted),
         ("both, +advice (a spoken teacher advises)", advice),
     ]
 }

@@ -386,7 +386,10 @@ impl LearnerConfig {
     /// episode as feedback lands, and the policy left by the last update was a lottery.
     ///
     /// MountainCar otherwise keeps the paper's settings, with 10% random moves in training
-    /// (fewer seeds stuck at -200). The arm's moves change from one step to the next, where
+    /// (fewer seeds stuck at -200) and `credit.contrast` 1: each verdict also trains the two
+    /// pushes not taken the other way, so a sparse verdict orders all three. The arm keeps
+    /// contrast 0: several of its seven moves are often about as good as each other, and
+    /// "the others were worse" is then wrong. The arm's moves change from one step to the next, where
     /// the car's pushes last for many, so the paper's ten-pair window credits each verdict
     /// mostly to moves it was not about; with it not even a simulated teacher judging every
     /// step at once trains the arm. For the arm, at its 4 steps/s pace:
@@ -407,6 +410,7 @@ impl LearnerConfig {
         match env {
             EnvKind::MountainCar => {
                 self.exploration_epsilon = 0.1;
+                self.credit.contrast = 1.0;
             }
             EnvKind::Reach => {
                 self.credit = CreditConfig {
@@ -722,11 +726,14 @@ impl Condition {
     /// what [`LearnerConfig::for_env`] adds for the task. `nlp-advice` on MountainCar also
     /// drops the artificial states: they copy each advice label ("push left here, not the
     /// others") onto noisy neighbours, across the line where the best action changes, and
-    /// without them the same advice solves more seeds (RESULTS.md, issue 21).
+    /// without them the same advice solves more seeds (RESULTS.md, issue 21). It keeps
+    /// `credit.contrast` 0: with advice already ordering the actions, contrast bought nothing
+    /// measurable there.
     pub fn learner_preset(self, env: EnvKind) -> LearnerConfig {
         let mut config = self.paper_learner().for_env(env);
         if self == Condition::NlpAdvice && env == EnvKind::MountainCar {
             config.noise.artificial_states = 0;
+            config.credit.contrast = 0.0;
         }
         config
     }
@@ -822,7 +829,9 @@ mod tests {
         assert!(car.credit.fit_to_teacher);
         assert_eq!(car.exploration_epsilon, 0.1);
         assert_eq!(car.evaluation_average_tau, 0.03);
+        assert_eq!(car.credit.contrast, 1.0);
         car.credit.fit_to_teacher = false;
+        car.credit.contrast = 0.0;
         car.exploration_epsilon = 0.0;
         car.evaluation_average_tau = 0.0;
         assert_eq!(car, nlp);

@@ -61,12 +61,13 @@ fn advice_is_logged_and_exported_with_its_action_and_the_oracles_verdict_on_it()
             _ => None,
         })
         .collect();
-    // Six episodes with an expert who advises on half of its phrases.
+    // Six episodes with an expert who advises on half of its phrases: of the 20 or so it
+    // says, five or fewer are advice with a chance of about 2%.
     let said = (records.iter())
         .filter(|r| matches!(r.event, Event::UtteranceScored { .. }))
         .count();
     assert!(
-        advice.len() >= 8 && 2 * advice.len() >= said / 2,
+        advice.len() >= 6 && 2 * advice.len() >= said / 2,
         "{} of {said}",
         advice.len()
     );
