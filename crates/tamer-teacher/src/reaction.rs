@@ -107,7 +107,8 @@ fn fit_reaction_delay(
         .collect();
     let values: Vec<f64> = events.iter().map(|e| e.value).collect();
     let candidates = (MAX_FITTED_DELAY / RESOLUTION).floor() as usize + 1;
-    let mut best: Option<(f64, f64)> = None;
+    // (correlation, mean delay) of the best candidate so far; `correlation` is never NaN.
+    let mut best = (f64::NEG_INFINITY, 0.0);
     for spread in SPREADS {
         for i in 0..candidates {
             let delay = i as f64 * RESOLUTION;
@@ -116,13 +117,13 @@ fn fit_reaction_delay(
                 .map(|e| expected_verdict(steps, &verdicts, e.time, delay, spread))
                 .collect();
             let r = correlation(&values, &expected);
-            if best.is_none_or(|(b, _)| r > b) {
-                best = Some((r, delay));
+            if r > best.0 {
+                best = (r, delay);
             }
         }
     }
-    let (correlation, delay) = best?;
-    if correlation.is_nan() || correlation <= 0.0 {
+    let (correlation, delay) = best;
+    if correlation <= 0.0 {
         return None;
     }
     Some(DelayFit {
