@@ -1,9 +1,11 @@
 //! `tamer-lab listen`: live microphone -> utterance -> transcript -> score, as it happens.
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
-use tamer_audio::{CaptureEvent, MicConfig, Microphone, SegmentMode, VadEvent};
+use tamer_audio::{CaptureEvent, Clock, MicConfig, Microphone, SegmentMode, VadEvent};
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechError, SpeechPipeline, SpokenFeedback};
 
@@ -40,12 +42,17 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
         let replay = tamer_audio::replay_wav(path, 0.0, &mode)?;
         for event in replay {
             if let Some(VadEvent::Utterance(utterance)) = event.into_speech() {
-                handle(&mut pipeline, &utterance, args.json)?;
+                handle(&mut pipeline, &utterance, args.json, None)?;
             }
         }
         return Ok(());
     }
-    let microphone = Microphone::open(MicConfig::default().on_device(args.microphone.clone()))?;
+    // The microphone's clock, read again when a value is ready: how long after the end of
+    // the speech (as the samples time it) the value came, device buffering included.
+    let t0 = Instant::now();
+    let clock: Clock = Arc::new(move || t0.elapsed().as_secs_f64());
+    let microphone =
+        Microphone::open(MicConfig::new(mode, clock.clone()).on_device(args.microphone.clone()))?;
     eprintln!(
         "listening on '{}' ({} Hz, {} channel(s)); speak, Ctrl-C to stop",
         microphone.device_name(),
@@ -53,31 +60,52 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
         microphone.device_channels()
     );
     loop {
-        let event = microphone
+        let first = microphone
             .events()
             .recv()
             .context("the capture thread stopped")?;
-        match event {
-            CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => {
-                eprintln!("[{onset:7.2} s] speech...");
+        // What arrived while the last utterance was transcribed: a pause followed by later
+        // speech events is stale, so only the newest is transcribed ahead of its close.
+        let batch: Vec<CaptureEvent> = std::iter::once(first)
+            .chain(microphone.events().try_iter())
+            .collect();
+        let newest_speech = batch
+            .iter()
+            .rposition(|e| matches!(e, CaptureEvent::Speech(_)));
+        for (i, event) in batch.into_iter().enumerate() {
+            match event {
+                CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => {
+                    eprintln!("[{onset:7.2} s] speech...");
+                }
+                CaptureEvent::Speech(VadEvent::Paused(paused)) => {
+                    // A failure here is retried, and reported, at the close.
+                    if Some(i) == newest_speech {
+                        let _ = pipeline.speculate(&paused);
+                    }
+                }
+                CaptureEvent::Speech(VadEvent::Utterance(utterance)) => {
+                    handle(&mut pipeline, &utterance, args.json, Some(&clock))?;
+                }
+                CaptureEvent::Level(_) => {}
+                CaptureEvent::DeviceLost(error) => return Err(error.into()),
             }
-            CaptureEvent::Speech(VadEvent::Utterance(utterance)) => {
-                handle(&mut pipeline, &utterance, args.json)?;
-            }
-            CaptureEvent::Level(_) => {}
-            CaptureEvent::DeviceLost(error) => return Err(error.into()),
         }
     }
 }
 
-/// Prints one utterance's feedback; a runaway decode is reported and skipped.
+/// Prints one utterance's feedback, and with the live `clock` how long after the speech's
+/// end it was ready; a runaway decode is reported and skipped.
 fn handle(
     pipeline: &mut SpeechPipeline,
     utterance: &tamer_audio::Utterance,
     json: bool,
+    clock: Option<&Clock>,
 ) -> anyhow::Result<()> {
     match pipeline.feedback(utterance) {
-        Ok(Some(feedback)) => print_feedback(&feedback, json),
+        Ok(Some(feedback)) => {
+            let after_end = clock.map(|now| now() - feedback.end);
+            print_feedback(&feedback, after_end, json);
+        }
         Ok(None) => eprintln!(
             "[{:7.2} s] no words in {:.1} s of sound; no feedback",
             utterance.onset,
@@ -89,15 +117,20 @@ fn handle(
     Ok(())
 }
 
-fn print_feedback(feedback: &SpokenFeedback, json: bool) {
+/// One line per feedback: JSON (`after_end_s` added when live) or text.
+fn print_feedback(feedback: &SpokenFeedback, after_end: Option<f64>, json: bool) {
     if json {
-        println!(
-            "{}",
-            serde_json::to_string(feedback).expect("feedback serialises")
-        );
+        let mut value = serde_json::to_value(feedback).expect("feedback serialises");
+        if let Some(after_end) = after_end {
+            value["after_end_s"] = after_end.into();
+        }
+        println!("{value}");
     } else {
+        let after_end = after_end.map_or_else(String::new, |s| {
+            format!(", ready {:.0} ms after the speech ended", s * 1000.0)
+        });
         println!(
-            "[{:7.2}-{:7.2} s] {:+.2}  {:?}  ({:.0} ms)",
+            "[{:7.2}-{:7.2} s] {:+.2}  {:?}  ({:.0} ms of transcription{after_end})",
             feedback.onset,
             feedback.end,
             feedback.score,

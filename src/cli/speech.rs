@@ -1,20 +1,31 @@
-//! `tamer-lab speech bench`: transcription accuracy and utterance-to-feedback latency.
+//! `tamer-lab speech bench`: transcription accuracy and the latency from the end of speech to
+//! the feedback value.
 //!
-//! Two sets: the committed espeak-ng fixtures (`assets/audio/fixtures.json`), run the way live
-//! speech is (replayed through the voice-activity detector, each utterance transcribed and
-//! scored), and real recorded human speech (`assets/speech/human/`, read and spoken clips from
-//! CMU Sphinx's test data), each clip transcribed whole. Latency is wall-clock transcription
-//! plus scoring of a finished utterance, the part this machine controls; the detector's
-//! end-of-speech hangover comes on top and is printed separately.
+//! Three sets: the committed espeak-ng fixtures (`assets/audio/fixtures.json`) and the phrase
+//! bank's recordings (`crates/tamer-teacher/phrases.json`), each run the way live speech is,
+//! and real recorded human speech (`assets/speech/human/`, read and spoken clips from CMU
+//! Sphinx's test data), each clip transcribed whole for its word error rate.
+//!
+//! The first two sets say where in each clip the speech ends, so latency is measured from
+//! that acoustic end. Each clip is replayed in virtual time through the voice detector, with
+//! a second of silence after it so the detector closes the utterance by its hangover as it
+//! would live (not at the end of the file), and one speech worker runs the jobs the study's
+//! speech thread runs, taking the wall-clock time they really take here: transcription begun
+//! at each pause the detector reports (a pause with a later event already waiting is
+//! skipped, as the study skips it), and the close, which takes the speculated value or
+//! transcribes. The same clips are also timed with transcription begun only at the close.
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use serde::Deserialize;
-use tamer_audio::{SegmentMode, VadEvent};
+use std::time::Instant;
+
+use tamer_audio::{CaptureEvent, CapturePipeline, SAMPLE_RATE, SegmentMode, VadConfig, VadEvent};
 use tamer_models::ModelsDir;
 use tamer_speech::wer;
 use tamer_speech::{AudioContext, SpeechPipeline, TranscriberConfig};
+use tamer_teacher::PhraseBank;
 
 /// Options every command that runs Whisper takes.
 #[derive(Debug, Clone, Args)]
@@ -76,6 +87,13 @@ pub struct BenchArgs {
     /// Recorded human speech: a folder with `transcripts.tsv` (file, tab, transcript).
     #[arg(long, default_value = "assets/speech/human")]
     human: PathBuf,
+    /// Seconds of silence that close an utterance (default: the detector's own).
+    #[arg(long, default_value_t = VadConfig::default().hangover_s)]
+    hangover: f64,
+    /// Seconds of silence that report a pause, where transcription starts ahead of the close
+    /// (default: the detector's own).
+    #[arg(long, default_value_t = VadConfig::default().pause_s)]
+    pause: f64,
     #[command(flatten)]
     whisper: WhisperArgs,
 }
@@ -96,6 +114,26 @@ struct Fixture {
     file: String,
     kind: String,
     transcript: String,
+    #[serde(default)]
+    segments: Vec<Segment>,
+}
+
+#[derive(Deserialize)]
+struct Segment {
+    onset_s: f64,
+    end_s: f64,
+}
+
+/// Silence played after each clip, so the detector closes by its hangover.
+const TRAILING_SILENCE_S: f64 = 1.0;
+
+/// A clip whose speech the file's annotation times.
+struct Annotated {
+    set: &'static str,
+    path: PathBuf,
+    reference: String,
+    /// Where the speech starts and ends in the clip, seconds; `None` for silence and noise.
+    speech: Option<(f64, f64)>,
 }
 
 /// One measured clip.
@@ -105,8 +143,14 @@ struct Row {
     speech_s: f64,
     reference: String,
     hypothesis: String,
-    latencies: Vec<f64>,
-    hangover_s: Option<f64>,
+    /// Wall-clock seconds of transcription and scoring, per run and utterance.
+    compute: Vec<f64>,
+    /// From the acoustic end to the value, transcribing from the pause, per run.
+    from_end: Vec<f64>,
+    /// The same, transcribing from the close.
+    from_end_at_close: Vec<f64>,
+    /// From the acoustic end to the detector's close.
+    close_after_end: Option<f64>,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -117,6 +161,124 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
+fn sorted(values: impl IntoIterator<Item = f64>) -> Vec<f64> {
+    let mut v: Vec<f64> = values.into_iter().collect();
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+/// The detector's pauses and closes for `samples` followed by [`TRAILING_SILENCE_S`].
+fn detector_events(samples: &[f32], detector: &VadConfig) -> Vec<VadEvent> {
+    let mode = SegmentMode::Vad(detector.clone());
+    let mut pipeline =
+        CapturePipeline::new(SAMPLE_RATE, 1, &mode, 0.0).expect("16 kHz mono is supported");
+    let mut events = Vec::new();
+    let silence = vec![0.0; (TRAILING_SILENCE_S * f64::from(SAMPLE_RATE)) as usize];
+    for block in samples.chunks(160).chain(silence.chunks(160)) {
+        pipeline.push(block, &mut events);
+    }
+    pipeline.finish(&mut events);
+    events
+        .into_iter()
+        .filter_map(CaptureEvent::into_speech)
+        .filter(|e| matches!(e, VadEvent::Paused(_) | VadEvent::Utterance(_)))
+        .collect()
+}
+
+/// What one speech worker delivers for a clip's detector events.
+struct Delivered {
+    texts: Vec<String>,
+    compute: Vec<f64>,
+    /// Transcriptions begun at a pause, and utterances closed.
+    speculated: usize,
+    closed: usize,
+    /// Virtual time the last utterance's value was ready, and when it was closed.
+    last: Option<(f64, f64)>,
+}
+
+/// Runs the events through one worker in virtual time, each job taking its measured
+/// wall-clock time; with `speculate`, pauses are transcribed ahead of the close.
+fn deliver(
+    pipeline: &mut SpeechPipeline,
+    events: &[VadEvent],
+    speculate: bool,
+) -> anyhow::Result<Delivered> {
+    let mut free = f64::NEG_INFINITY;
+    let mut out = Delivered {
+        texts: Vec::new(),
+        compute: Vec::new(),
+        speculated: 0,
+        closed: 0,
+        last: None,
+    };
+    for (i, event) in events.iter().enumerate() {
+        let begin = free.max(event.emitted_at());
+        let timer = Instant::now();
+        match event {
+            VadEvent::Paused(paused) => {
+                let stale = events.get(i + 1).is_some_and(|e| e.emitted_at() <= begin);
+                if speculate && !stale {
+                    out.speculated += 1;
+                    pipeline.speculate(paused)?;
+                    free = begin + timer.elapsed().as_secs_f64();
+                }
+            }
+            VadEvent::Utterance(utterance) => {
+                let value = pipeline.feedback(utterance)?;
+                out.closed += 1;
+                free = begin + timer.elapsed().as_secs_f64();
+                if let Some(feedback) = value {
+                    out.compute.push(feedback.latency);
+                    out.texts.push(feedback.transcript);
+                }
+                out.last = Some((free, utterance.emitted_at));
+            }
+            VadEvent::SpeechStarted { .. } => {}
+        }
+    }
+    Ok(out)
+}
+
+fn annotated_clips(args: &BenchArgs) -> anyhow::Result<Vec<Annotated>> {
+    let list: FixtureList = serde_json::from_str(
+        &std::fs::read_to_string(&args.fixtures)
+            .with_context(|| format!("reading {}", args.fixtures.display()))?,
+    )
+    .with_context(|| format!("parsing {}", args.fixtures.display()))?;
+    let fixture_dir = args.fixtures.parent().unwrap_or(Path::new("."));
+    let mut clips: Vec<Annotated> = list
+        .fixtures
+        .into_iter()
+        .filter(|f| f.kind != "multi")
+        .map(|f| Annotated {
+            set: "fixture",
+            path: fixture_dir.join(&f.file),
+            speech: f
+                .segments
+                .first()
+                .zip(f.segments.last())
+                .map(|(a, b)| (a.onset_s, b.end_s)),
+            reference: f.transcript,
+        })
+        .collect();
+    let bank = PhraseBank::builtin();
+    let folder = bank
+        .clips()
+        .context("the phrase bank has no recordings: run scripts/make-phrase-clips.sh")?;
+    for phrase in bank.phrases() {
+        let (Some(clip), Some(seconds)) = (&phrase.clip, phrase.seconds) else {
+            continue;
+        };
+        clips.push(Annotated {
+            set: "phrase",
+            path: Path::new(&folder.dir).join(clip),
+            reference: phrase.text.clone(),
+            speech: Some((folder.speech_starts_at, folder.speech_starts_at + seconds)),
+        });
+    }
+    Ok(clips)
+}
+
 fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let models = ModelsDir::resolve(args.whisper.models_dir.clone());
     let config = args.whisper.config();
@@ -124,51 +286,51 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let repeat = args.repeat.max(1);
     let mut rows = Vec::new();
 
-    let list: FixtureList = serde_json::from_str(
-        &std::fs::read_to_string(&args.fixtures)
-            .with_context(|| format!("reading {}", args.fixtures.display()))?,
-    )
-    .with_context(|| format!("parsing {}", args.fixtures.display()))?;
-    let fixture_dir = args.fixtures.parent().unwrap_or(Path::new("."));
+    let detector = VadConfig {
+        hangover_s: args.hangover,
+        pause_s: args.pause,
+        ..VadConfig::default()
+    };
     let mut silent_clips = (0, 0);
-    for fixture in &list.fixtures {
-        if fixture.kind == "multi" {
-            continue;
-        }
-        let path = fixture_dir.join(&fixture.file);
-        let mut texts = Vec::new();
-        let mut latencies = Vec::new();
-        let mut speech_s = 0.0;
-        let mut hangover_s = None;
-        let replay = tamer_audio::replay_wav(&path, 0.0, &SegmentMode::default())?;
-        for event in replay {
-            let Some(VadEvent::Utterance(utterance)) = event.into_speech() else {
-                continue;
-            };
-            speech_s += utterance.end - utterance.onset;
-            hangover_s = Some(utterance.emitted_at - utterance.end);
-            for run in 0..repeat {
-                if let Some(feedback) = pipeline.feedback(&utterance)? {
-                    latencies.push(feedback.latency);
-                    if run == 0 {
-                        texts.push(feedback.transcript);
-                    }
-                }
+    let mut jobs = (0, 0);
+    for clip in annotated_clips(&args)? {
+        let audio = tamer_audio::load_wav(&clip.path)?;
+        let events = detector_events(&audio.samples, &detector);
+        let mut row = Row {
+            set: clip.set,
+            file: clip
+                .path
+                .file_name()
+                .map_or_else(String::new, |f| f.to_string_lossy().into()),
+            speech_s: clip.speech.map_or(0.0, |(onset, end)| end - onset),
+            reference: clip.reference.clone(),
+            hypothesis: String::new(),
+            compute: Vec::new(),
+            from_end: Vec::new(),
+            from_end_at_close: Vec::new(),
+            close_after_end: None,
+        };
+        for run in 0..repeat {
+            let early = deliver(&mut pipeline, &events, true)?;
+            let late = deliver(&mut pipeline, &events, false)?;
+            jobs = (jobs.0 + early.speculated, jobs.1 + early.closed);
+            if let (Some((_, end)), Some((ready, closed)), Some((ready_late, _))) =
+                (clip.speech, early.last, late.last)
+            {
+                row.from_end.push(ready - end);
+                row.from_end_at_close.push(ready_late - end);
+                row.close_after_end = Some(closed - end);
+            }
+            row.compute.extend(late.compute);
+            if run == 0 {
+                row.hypothesis = early.texts.join(" ");
             }
         }
-        if fixture.transcript.is_empty() {
+        if clip.reference.is_empty() {
             silent_clips.1 += 1;
-            silent_clips.0 += usize::from(texts.is_empty());
+            silent_clips.0 += usize::from(row.hypothesis.is_empty());
         }
-        rows.push(Row {
-            set: "fixture",
-            file: fixture.file.clone(),
-            speech_s,
-            reference: fixture.transcript.clone(),
-            hypothesis: texts.join(" "),
-            latencies,
-            hangover_s,
-        });
+        rows.push(row);
     }
 
     let human_list = args.human.join("transcripts.tsv");
@@ -185,11 +347,11 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
             )
         })?;
         let audio = tamer_audio::load_wav(args.human.join(file))?;
-        let mut latencies = Vec::new();
+        let mut compute = Vec::new();
         let mut hypothesis = String::new();
         for run in 0..repeat {
             if let Some(feedback) = pipeline.feedback_for(&audio.samples, 0.0, audio.duration())? {
-                latencies.push(feedback.latency);
+                compute.push(feedback.latency);
                 if run == 0 {
                     hypothesis = feedback.transcript;
                 }
@@ -201,41 +363,43 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
             speech_s: audio.duration(),
             reference: reference.to_string(),
             hypothesis,
-            latencies,
-            hangover_s: None,
+            compute,
+            from_end: Vec::new(),
+            from_end_at_close: Vec::new(),
+            close_after_end: None,
         });
     }
 
     println!(
-        "settings: threads {}, audio_ctx {:?}, greedy, {} run(s) per clip",
-        config.threads, config.audio_ctx, repeat
+        "settings: threads {}, audio_ctx {:?}, greedy, {} run(s) per clip, hangover {:.2} s",
+        config.threads, config.audio_ctx, repeat, detector.hangover_s
     );
     println!(
-        "{:<8} {:<46} {:>6} {:>5} {:>8} {:>8}  transcript",
-        "set", "file", "speech", "exact", "p50 ms", "max ms"
+        "{:<8} {:<46} {:>6} {:>5} {:>9} {:>9} {:>9}  transcript",
+        "set", "file", "speech", "exact", "work p50", "end->val", "at close"
     );
+    let ms = |values: &[f64]| percentile(&sorted(values.iter().copied()), 50.0) * 1000.0;
     for row in &rows {
-        let mut sorted = row.latencies.clone();
-        sorted.sort_by(f64::total_cmp);
         let exact = if wer::word_exact(&row.reference, &row.hypothesis) {
             "yes"
         } else {
             "NO"
         };
         println!(
-            "{:<8} {:<46} {:>5.2}s {:>5} {:>8.0} {:>8.0}  {:?}",
+            "{:<8} {:<46} {:>5.2}s {:>5} {:>9.0} {:>9.0} {:>9.0}  {:?}",
             row.set,
             row.file,
             row.speech_s,
             exact,
-            percentile(&sorted, 50.0) * 1000.0,
-            sorted.last().copied().unwrap_or(f64::NAN) * 1000.0,
+            ms(&row.compute),
+            ms(&row.from_end),
+            ms(&row.from_end_at_close),
             row.hypothesis
         );
     }
 
     println!();
-    for set in ["fixture", "human"] {
+    for set in ["fixture", "phrase", "human"] {
         let of_set: Vec<&Row> = rows
             .iter()
             .filter(|r| r.set == set && !r.reference.is_empty())
@@ -259,34 +423,42 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
         "silence/noise clips with no feedback event: {}/{}",
         silent_clips.0, silent_clips.1
     );
-    let mut short: Vec<f64> = rows
-        .iter()
-        .filter(|r| (1.0..=3.0).contains(&r.speech_s))
-        .flat_map(|r| r.latencies.iter().copied())
-        .collect();
-    short.sort_by(f64::total_cmp);
-    let mut all: Vec<f64> = rows
-        .iter()
-        .flat_map(|r| r.latencies.iter().copied())
-        .collect();
-    all.sort_by(f64::total_cmp);
     println!(
-        "latency, utterances of 1-3 s (n={}): p50 {:.0} ms, p95 {:.0} ms  (target p50 <= 400, p95 <= 800)",
-        short.len(),
-        percentile(&short, 50.0) * 1000.0,
-        percentile(&short, 95.0) * 1000.0
+        "transcriptions begun at a pause: {} for {} utterances closed (pause after {:.2} s)",
+        jobs.0, jobs.1, detector.pause_s
     );
-    println!(
-        "latency, all utterances (n={}): p50 {:.0} ms, p95 {:.0} ms",
-        all.len(),
-        percentile(&all, 50.0) * 1000.0,
-        percentile(&all, 95.0) * 1000.0
-    );
-    if let Some(hangover) = rows.iter().find_map(|r| r.hangover_s) {
+    let short = |r: &&Row| (1.0..=3.0).contains(&r.speech_s);
+    let line = |what: &str, values: Vec<f64>| {
         println!(
-            "the detector closes an utterance {:.0} ms after speech ends (its hangover), before the above",
-            hangover * 1000.0
+            "{what} (n={}): p50 {:.0} ms, p95 {:.0} ms",
+            values.len(),
+            percentile(&values, 50.0) * 1000.0,
+            percentile(&values, 95.0) * 1000.0
         );
-    }
+    };
+    line(
+        "end of speech -> value, utterances of 1-3 s, transcribing from the pause",
+        sorted(rows.iter().filter(short).flat_map(|r| r.from_end.clone())),
+    );
+    line(
+        "end of speech -> value, utterances of 1-3 s, transcribing from the close",
+        sorted(
+            rows.iter()
+                .filter(short)
+                .flat_map(|r| r.from_end_at_close.clone()),
+        ),
+    );
+    line(
+        "end of speech -> value, all annotated utterances, from the pause",
+        sorted(rows.iter().flat_map(|r| r.from_end.clone())),
+    );
+    line(
+        "end of speech -> the detector's close, all annotated utterances",
+        sorted(rows.iter().filter_map(|r| r.close_after_end)),
+    );
+    line(
+        "transcription + scoring, utterances of 1-3 s (all sets)",
+        sorted(rows.iter().filter(short).flat_map(|r| r.compute.clone())),
+    );
     Ok(())
 }

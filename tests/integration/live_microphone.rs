@@ -275,6 +275,12 @@ fn listen_hears_clips_played_into_a_virtual_microphone() {
             v["score"].as_f64().unwrap(),
             v["onset"].as_f64().unwrap(),
         ));
+        // Reported, not asserted: RESULTS.md has the figures of a quiet machine.
+        let after_end = v["after_end_s"].as_f64().expect("live feedback says when");
+        eprintln!(
+            "{:?}: ready {after_end:.3} s after the speech ended",
+            heard.last()
+        );
     }
     let _ = listen.kill();
     let _ = listen.wait();

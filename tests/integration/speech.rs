@@ -374,3 +374,74 @@ fn install_without_pip_names_the_missing_tool() {
     assert!(message.contains("pip was not found"), "{message}");
     assert!(message.contains("/nonexistent/pip"), "{message}");
 }
+
+/// A value transcribed at the pause that ends an utterance is the one its close returns,
+/// without transcribing again; a pause that speech went on after is not. On the phrase
+/// fixtures and the five phrases of `multi_utterance.wav`, replayed through the detector,
+/// every utterance closes with a pause, and the close returns the speculated value itself
+/// (its wall-clock `latency` included, which a second transcription would not repeat).
+/// Whisper's temperature fallback samples at random, so equal values mean the same run.
+#[test]
+fn the_close_takes_the_value_speculated_at_its_pause() {
+    use tamer_audio::VadEvent;
+    let models = models();
+    let mut pipeline = tamer_speech::SpeechPipeline::installed(
+        &models,
+        tamer_speech::TranscriberConfig::default(),
+    )
+    .unwrap();
+    let files: Vec<String> = fixtures()
+        .iter()
+        .filter(|f| f["kind"] == "phrase" || f["kind"] == "multi")
+        .map(|f| format!("assets/audio/{}", f["file"].as_str().unwrap()))
+        .collect();
+    let mut closed = 0;
+    for file in &files {
+        let replay =
+            tamer_audio::replay_wav(file, 0.0, &tamer_audio::SegmentMode::default()).unwrap();
+        let mut speculated = None;
+        for event in replay.filter_map(tamer_audio::CaptureEvent::into_speech) {
+            match event {
+                VadEvent::Paused(paused) => speculated = Some(pipeline.speculate(&paused).unwrap()),
+                VadEvent::Utterance(u) => {
+                    assert!(u.pause.is_some(), "{file}: {u:?} closed without a pause");
+                    let value = pipeline.feedback(&u).unwrap();
+                    assert_eq!(Some(value), speculated.take(), "{file}");
+                    closed += 1;
+                }
+                VadEvent::SpeechStarted { .. } => {}
+            }
+        }
+    }
+    // 18 phrase fixtures and the 5 phrases of the multi-utterance clip.
+    assert!(closed >= 23, "{closed} utterances closed");
+
+    // "Great, keep going" pauses at its comma: the value speculated there is not the
+    // utterance's, which is transcribed at the close with all three words.
+    let events: Vec<VadEvent> = tamer_audio::replay_wav(
+        "assets/audio/great_keep_going.wav",
+        0.0,
+        &tamer_audio::SegmentMode::default(),
+    )
+    .unwrap()
+    .filter_map(tamer_audio::CaptureEvent::into_speech)
+    .collect();
+    let pauses: Vec<&tamer_audio::Utterance> = events
+        .iter()
+        .filter_map(|e| match e {
+            VadEvent::Paused(p) => Some(p),
+            _ => None,
+        })
+        .collect();
+    let Some(VadEvent::Utterance(u)) = events.last() else {
+        panic!("{events:?}")
+    };
+    assert!(pauses.len() >= 2, "{pauses:?}");
+    let at_comma = pipeline.speculate(pauses[0]).unwrap();
+    let value = pipeline.feedback(u).unwrap().expect("words");
+    assert_ne!(Some(&value), at_comma.as_ref());
+    assert!(
+        wer::word_exact("great, keep going", &value.transcript),
+        "{value:?}"
+    );
+}

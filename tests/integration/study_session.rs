@@ -163,12 +163,13 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
             let shown = steps_at_or_before(b, onset);
             assert_eq!(fb["credited_pairs"].as_u64().unwrap(), shown.min(10));
             assert!(shown >= 20, "{shown} steps before {onset}");
-            // The score arrives 0.4 s (scoring_seconds) after the detector closes the
-            // utterance, which it does within its 0.5 s hangover after the speech ends.
+            // Scoring (0.4 s, scoring_seconds) begins at the pause the detector reports
+            // 0.1 s after the speech ends, and is done when the detector closes the
+            // utterance 0.5 s (its hangover) after the end: the score arrives at the close.
             let arrived = f(&scored[k]["time"]);
             let after_end = arrived - f(&scored[k]["end"]);
             assert!(
-                (0.4..0.95).contains(&after_end),
+                (after_end - 0.5).abs() < 1e-6,
                 "scored {after_end} s after the end"
             );
             let between = step_times(b)
@@ -181,10 +182,9 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
                     "a step between onset {detected} and scoring {arrived}"
                 );
             } else {
-                assert!(
-                    between >= 10,
-                    "nlp keeps stepping while speaking: {between}"
-                );
+                // About 0.5 s of speech after the detection and the 0.5 s hangover, at 10
+                // steps a second.
+                assert!(between >= 8, "nlp keeps stepping while speaking: {between}");
             }
         }
     }

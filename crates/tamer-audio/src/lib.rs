@@ -12,7 +12,9 @@
 //! ## What a consumer sees
 //! [`VadEvent::SpeechStarted`] as soon as speech is confirmed (about 100 ms after the onset; the
 //! study engine pauses the simulation here), then exactly one [`VadEvent::Utterance`] with the
-//! samples, `onset` and `end` (for the transcriber and the feedback's time). Silence and steady
+//! samples, `onset` and `end` (for the transcriber and the feedback's time). Between them, a
+//! [`VadEvent::Paused`] at each stop of the speech lets the speech path start transcribing
+//! before the close (see [`Utterance::heard_samples`]). Silence and steady
 //! noise produce neither (noise that switches on mid-session gives one short utterance, see
 //! [`VoiceActivityDetector`]). [`CaptureEvent::Level`] readings come 20 times a second.
 //!
@@ -51,7 +53,7 @@ pub use pipeline::{CaptureEvent, CapturePipeline, LEVEL_INTERVAL_S, SegmentMode}
 pub use playback::Speaker;
 pub use ptt::{HISTORY_S, PushToTalk, PushToTalkConfig};
 pub use replay::{Replay, replay_wav};
-pub use vad::{Utterance, VadConfig, VadEvent, VoiceActivityDetector};
+pub use vad::{Pause, Utterance, VadConfig, VadEvent, VoiceActivityDetector};
 pub use wav::{Audio16k, load_wav, wav_bytes};
 
 /// The sample rate of everything after resampling, and of the committed fixtures (Whisper's).

@@ -176,6 +176,7 @@ impl PushToTalk {
             onset: held.onset,
             end,
             emitted_at: arrived.max(end),
+            pause: None,
         }));
     }
 }

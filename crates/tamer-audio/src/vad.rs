@@ -30,6 +30,12 @@
 //! bursts (clicks, a knock) are dropped without any event. After `hangover_s` without speech, or
 //! at `max_utterance_s`, [`VadEvent::Utterance`] follows with the samples. Every `SpeechStarted`
 //! is followed by exactly one `Utterance` with the same onset.
+//!
+//! In between, `pause_s` without speech emits [`VadEvent::Paused`] with the utterance as it
+//! stands. If no speech follows before the close, the closing
+//! utterance names that pause ([`Utterance::pause`]), and what the speech path heard is the
+//! audio up to it ([`Utterance::heard_samples`]): a transcript begun at the pause stands for
+//! the utterance, so Whisper runs during the hangover instead of after it.
 
 use std::collections::VecDeque;
 
@@ -52,6 +58,11 @@ pub struct VadConfig {
     pub min_speech_s: f64,
     /// Silence this long ends an utterance; pauses between words are shorter.
     pub hangover_s: f64,
+    /// Silence this long reports a pause ([`VadEvent::Paused`]), where transcription starts
+    /// ahead of the close: longer than the dips between syllables, so that they do not each
+    /// start a transcription, and short enough that one begun here still ends before the
+    /// hangover does.
+    pub pause_s: f64,
     /// Audio kept before the onset frame, so a soft first phoneme reaches the transcriber.
     pub pre_roll_s: f64,
     /// An utterance is cut here (the next starts at once if the sound goes on), and the floor is
@@ -77,6 +88,7 @@ impl Default for VadConfig {
             min_level_dbfs: -55.0,
             min_speech_s: 0.1,
             hangover_s: 0.5,
+            pause_s: 0.1,
             pre_roll_s: 0.25,
             max_utterance_s: 8.0,
             steady_s: 1.0,
@@ -94,7 +106,7 @@ impl VadConfig {
 }
 
 /// One stretch of speech, 16 kHz mono, with its times on the caller's clock (seconds).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, PartialEq)]
 pub struct Utterance {
     /// The audio from `start` until the utterance was closed (pre-roll and hangover included).
     pub samples: Vec<f32>,
@@ -106,6 +118,53 @@ pub struct Utterance {
     pub end: f64,
     /// When the detector knew the utterance was over (`end` plus the hangover).
     pub emitted_at: f64,
+    /// The pause this utterance ended with, when the detector reported one
+    /// ([`VadEvent::Paused`]) and no speech followed it; `None` for push-to-talk, whose
+    /// release closes at once.
+    pub pause: Option<Pause>,
+}
+
+/// Where the detector first heard the silence that ended an utterance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pause {
+    /// When it was reported: `pause_s` after the last speech frame.
+    pub at: f64,
+    /// How many of the utterance's samples had been heard then.
+    pub samples: usize,
+}
+
+/// The samples' count, not the samples: a failing assertion stays readable.
+impl std::fmt::Debug for Utterance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Utterance")
+            .field("samples", &format_args!("[{} samples]", self.samples.len()))
+            .field("start", &self.start)
+            .field("onset", &self.onset)
+            .field("end", &self.end)
+            .field("emitted_at", &self.emitted_at)
+            .field("pause", &self.pause)
+            .finish()
+    }
+}
+
+impl Utterance {
+    /// The audio the speech path transcribes: up to the pause that ended the utterance, or
+    /// all of it when there was none. The same samples whether or not transcription began
+    /// at the pause, so a speculative transcript and a late one agree.
+    pub fn heard_samples(&self) -> &[f32] {
+        let end = self.pause.map_or(self.samples.len(), |p| p.samples);
+        &self.samples[..end.min(self.samples.len())]
+    }
+
+    /// When this utterance's feedback value is ready, if transcribing and scoring take
+    /// `processing_s` and begin at the pause (or at the close, without one): never before the
+    /// close, since speech may still resume until then.
+    pub fn value_ready_at(&self, processing_s: f64) -> f64 {
+        match self.pause {
+            Some(pause) => self.emitted_at.max(pause.at + processing_s),
+            None => self.emitted_at + processing_s,
+        }
+    }
 }
 
 /// What a detector reports, in time order.
@@ -118,6 +177,10 @@ pub enum VadEvent {
         /// When the detector became sure: `onset` plus about `min_speech_s`.
         detected_at: f64,
     },
+    /// Speech stopped `pause_s` ago: the utterance so far (`emitted_at` is now, `pause` is
+    /// this pause), for starting its transcription before the close. Superseded when speech
+    /// resumes; each utterance has zero or more of these, all before its close.
+    Paused(Utterance),
     /// A finished utterance.
     Utterance(Utterance),
 }
@@ -127,7 +190,7 @@ impl VadEvent {
     pub fn emitted_at(&self) -> f64 {
         match self {
             VadEvent::SpeechStarted { detected_at, .. } => *detected_at,
-            VadEvent::Utterance(u) => u.emitted_at,
+            VadEvent::Paused(u) | VadEvent::Utterance(u) => u.emitted_at,
         }
     }
 }
@@ -157,6 +220,8 @@ struct Active {
     last_speech_end: f64,
     speech_s: f64,
     confirmed: bool,
+    /// The pause reported since the last speech frame, if any.
+    pause: Option<Pause>,
     min_db: f32,
     /// Energies of the latest frames, at most `steady_s` of them.
     recent_db: VecDeque<f32>,
@@ -220,6 +285,7 @@ impl VoiceActivityDetector {
                 onset: active.onset,
                 end: active.last_speech_end,
                 emitted_at: now,
+                pause: active.pause,
             }));
         }
         self.partial.clear();
@@ -259,6 +325,7 @@ impl VoiceActivityDetector {
                         last_speech_end: t1,
                         speech_s: (lead_in + 1) as f64 * frame_s,
                         confirmed: false,
+                        pause: None,
                         min_db: energy,
                         recent_db: VecDeque::from([energy]),
                     };
@@ -296,7 +363,25 @@ impl VoiceActivityDetector {
                 if loud_enough && energy > floor + c.continue_db {
                     active.last_speech_end = t1;
                     active.speech_s += frame_s;
+                    active.pause = None;
                     confirm(active, c.min_speech_s, t1, events);
+                } else if active.confirmed
+                    && active.pause.is_none()
+                    && t1 - active.last_speech_end >= c.pause_s - EPS
+                {
+                    let pause = Pause {
+                        at: t1,
+                        samples: active.samples.len(),
+                    };
+                    active.pause = Some(pause);
+                    events.push(VadEvent::Paused(Utterance {
+                        samples: active.samples.clone(),
+                        start: active.start,
+                        onset: active.onset,
+                        end: active.last_speech_end,
+                        emitted_at: t1,
+                        pause: Some(pause),
+                    }));
                 }
                 let silent_long = t1 - active.last_speech_end >= c.hangover_s - EPS;
                 let too_long = active.confirmed && t1 - active.onset >= c.max_utterance_s - EPS;
@@ -313,6 +398,7 @@ impl VoiceActivityDetector {
                             onset: active.onset,
                             end: active.last_speech_end,
                             emitted_at: t1,
+                            pause: active.pause,
                         }));
                     }
                 }
@@ -404,8 +490,8 @@ mod tests {
             panic!("first event {:?}", events[0]);
         };
         assert!((onset - 6.0).abs() < 1e-9, "onset {onset}");
-        let VadEvent::Utterance(u) = &events[1] else {
-            panic!("second event {:?}", events[1]);
+        let Some(VadEvent::Utterance(u)) = events.last() else {
+            panic!("last event {:?}", events.last());
         };
         assert!((u.onset - 6.0).abs() < 1e-9 && u.start <= u.onset);
     }
@@ -425,20 +511,69 @@ mod tests {
         samples.extend(tone(0.5, 0.3));
         samples.extend(&s);
         let events = run(&samples, VadConfig::default(), 5.0);
-        assert_eq!(events.len(), 2, "{events:?}");
+        assert_eq!(events.len(), 3, "{events:?}");
         let VadEvent::SpeechStarted { onset, detected_at } = events[0] else {
             panic!("first event {:?}", events[0]);
         };
         assert!((onset - 6.0).abs() < 1e-9);
         assert!((detected_at - 6.1).abs() < 1e-9);
-        let VadEvent::Utterance(u) = &events[1] else {
+        // 0.1 s (pause_s) after the last speech frame, at 6.62 s, the pause is reported with
+        // the 0.87 s heard so far.
+        let VadEvent::Paused(paused) = &events[1] else {
             panic!("second event {:?}", events[1]);
+        };
+        assert!((paused.emitted_at - 6.62).abs() < 1e-9);
+        assert_eq!(paused.samples.len(), 13_920);
+        let VadEvent::Utterance(u) = &events[2] else {
+            panic!("third event {:?}", events[2]);
         };
         assert!((u.onset - 6.0).abs() < 1e-9);
         assert!((u.end - 6.52).abs() < 1e-9);
         assert!((u.emitted_at - 7.02).abs() < 1e-9);
         assert!((u.start - 5.75).abs() < 1e-9);
         assert_eq!(u.samples.len(), 20_320);
+        assert_eq!(u.pause, paused.pause);
+        assert_eq!(u.heard_samples(), &paused.samples[..]);
+        // Work begun at the pause is ready by the close if it takes under 0.4 s.
+        assert!((u.value_ready_at(0.3) - 7.02).abs() < 1e-9);
+        assert!((u.value_ready_at(0.6) - 7.22).abs() < 1e-9);
+    }
+
+    /// Speech that resumes after a pause shorter than the hangover supersedes that pause: two
+    /// 0.3 s tones 0.2 s apart report two pauses, and the utterance names the second, so
+    /// what was heard is all of the speech.
+    #[test]
+    fn speech_resuming_supersedes_the_pause() {
+        let quiet: Vec<f32> = (0..16_000)
+            .map(|i| if i % 2 == 0 { 0.001 } else { -0.001 })
+            .collect();
+        let mut samples = quiet.clone();
+        samples.extend(tone(0.3, 0.3));
+        samples.extend(&quiet[..3_200]);
+        samples.extend(tone(0.3, 0.3));
+        samples.extend(&quiet);
+        let events = run(&samples, VadConfig::default(), 0.0);
+        let pauses: Vec<f64> = events
+            .iter()
+            .filter_map(|e| match e {
+                VadEvent::Paused(p) => Some(p.emitted_at),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(pauses.len(), 2, "{events:?}");
+        assert!((pauses[0] - 1.42).abs() < 1e-9, "{pauses:?}");
+        assert!((pauses[1] - 1.92).abs() < 1e-9, "{pauses:?}");
+        let VadEvent::Utterance(u) = events.last().unwrap() else {
+            panic!("last event {:?}", events.last());
+        };
+        let pause = u.pause.expect("the second pause ended it");
+        assert!((pause.at - 1.92).abs() < 1e-9);
+        assert!((u.end - 1.82).abs() < 1e-9);
+        assert_eq!(
+            pause.samples,
+            ((1.92 - 0.75) * 16_000.0_f64).round() as usize
+        );
+        assert_eq!(u.heard_samples().len(), pause.samples);
     }
 
     /// A 60 ms click is shorter than min_speech_s (100 ms): no event at all.
@@ -501,8 +636,9 @@ mod tests {
         let mut samples = noise(0.000_316, 16_000);
         samples.extend(noise(0.031_6, 9 * 16_000));
         let events = run(&samples, VadConfig::default(), 0.0);
-        assert_eq!(events.len(), 2, "{events:?}");
-        let VadEvent::Utterance(u) = &events[1] else {
+        // Started, the pause where the noise became the floor, and the close.
+        assert_eq!(events.len(), 3, "{events:?}");
+        let VadEvent::Utterance(u) = &events[2] else {
             panic!("{events:?}")
         };
         assert!((u.onset - 1.0).abs() < 1e-9, "{u:?}");

@@ -394,7 +394,7 @@ struct State {
     mic: Option<Microphone>,
     mic_mode: Option<MicrophoneMode>,
     recorded: VecDeque<CaptureEvent>,
-    speech_jobs: Option<Sender<Utterance>>,
+    speech_jobs: Option<Sender<SpeechJob>>,
     speech_results: Receiver<SpeechMsg>,
 }
 
@@ -410,7 +410,7 @@ impl State {
             published.input_devices = tamer_audio::input_devices().unwrap_or_default();
         }
         let (speech_jobs, speech_results) = if config.speech {
-            let (job_tx, job_rx) = unbounded::<Utterance>();
+            let (job_tx, job_rx) = unbounded::<SpeechJob>();
             let (res_tx, res_rx) = unbounded();
             let models = config.models.clone();
             let transcriber = config.transcriber;
@@ -647,10 +647,15 @@ impl State {
             CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => {
                 self.input(Input::Utterance(UtteranceEvent::SpeechStarted { onset }));
             }
+            CaptureEvent::Speech(VadEvent::Paused(paused)) => {
+                if let Some(jobs) = &self.speech_jobs {
+                    let _ = jobs.send(SpeechJob::Speculate(paused));
+                }
+            }
             CaptureEvent::Speech(VadEvent::Utterance(utterance)) => {
                 if let Some(jobs) = &self.speech_jobs {
                     self.published.scoring += 1;
-                    let _ = jobs.send(utterance);
+                    let _ = jobs.send(SpeechJob::Close(utterance));
                 }
             }
             CaptureEvent::DeviceLost(e) => {
@@ -785,10 +790,18 @@ impl State {
     }
 }
 
+/// Work for the speech thread, in the order the detector reported it.
+enum SpeechJob {
+    /// An utterance as it stood at a pause: transcribed ahead of its close.
+    Speculate(Utterance),
+    /// A closed utterance: its value goes to the session.
+    Close(Utterance),
+}
+
 fn speech_thread(
     models: &ModelsDir,
     transcriber: TranscriberConfig,
-    jobs: &Receiver<Utterance>,
+    jobs: &Receiver<SpeechJob>,
     results: &Sender<SpeechMsg>,
 ) {
     let mut pipeline = match SpeechPipeline::installed(models, transcriber) {
@@ -800,7 +813,10 @@ fn speech_thread(
                 tamer_models::INSTALL_HINT
             )));
             // Drain jobs so the worker's count of pending utterances stays right.
-            for utterance in jobs {
+            for job in jobs {
+                let SpeechJob::Close(utterance) = job else {
+                    continue;
+                };
                 let heard = heard(
                     &utterance,
                     Err("the speech models are not installed".into()),
@@ -811,7 +827,19 @@ fn speech_thread(
         }
     };
     let _ = results.send(SpeechMsg::Ready);
-    for utterance in jobs {
+    for job in jobs {
+        let utterance = match job {
+            // A later pause or the close is already waiting: this pause is stale, and the
+            // close computes its own value. A failed speculation is retried by the close,
+            // which reports the error.
+            SpeechJob::Speculate(paused) => {
+                if jobs.is_empty() {
+                    let _ = pipeline.speculate(&paused);
+                }
+                continue;
+            }
+            SpeechJob::Close(utterance) => utterance,
+        };
         let result = pipeline
             .feedback(&utterance)
             .map_err(|e| crate::error_text(&e));

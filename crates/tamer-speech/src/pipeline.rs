@@ -4,6 +4,12 @@
 //! onset and end times on the caller's clock; this turns each into a [`SpokenFeedback`] whose
 //! value is the sentiment score and whose time is the onset (what the teacher was reacting to,
 //! per the paper), or into nothing when the clip held no words.
+//!
+//! Transcription can start early: [`SpeechPipeline::speculate`] takes the utterance as it stood
+//! at a pause ([`tamer_audio::VadEvent::Paused`]), and when the detector closes the utterance
+//! with that same pause, [`SpeechPipeline::feedback`] returns the value already computed. Both
+//! transcribe [`Utterance::heard_samples`], so the value is the same either way; only when it
+//! is ready differs.
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -25,8 +31,8 @@ pub struct SpokenFeedback {
     pub onset: f64,
     /// When speech ended, seconds on the caller's clock.
     pub end: f64,
-    /// Wall-clock seconds from receiving the finished utterance to having its value
-    /// (transcription + scoring).
+    /// Wall-clock seconds transcription and scoring took (begun at the pause when the value
+    /// was speculated, else when the utterance was closed).
     pub latency: f64,
     /// Of which transcription.
     pub transcribe_s: f64,
@@ -46,6 +52,15 @@ impl SpokenFeedback {
 pub struct SpeechPipeline {
     transcriber: Transcriber,
     scorer: SentimentScorer,
+    speculation: Option<Speculation>,
+}
+
+/// A value computed at a pause, kept until the utterance it belongs to closes.
+#[derive(Debug)]
+struct Speculation {
+    onset: f64,
+    heard: usize,
+    feedback: Option<SpokenFeedback>,
 }
 
 impl SpeechPipeline {
@@ -54,6 +69,7 @@ impl SpeechPipeline {
         Self {
             transcriber,
             scorer,
+            speculation: None,
         }
     }
 
@@ -78,12 +94,35 @@ impl SpeechPipeline {
 
     /// Turns a finished utterance into feedback; `None` when it held no words (noise, a
     /// cough, silence that got past the detector, or text Whisper made up for them: see
-    /// [`crate::Hallucination`]).
+    /// [`crate::Hallucination`]). Returns the speculated value when [`Self::speculate`] was
+    /// given this utterance at the pause it closed with.
     pub fn feedback(
         &mut self,
         utterance: &Utterance,
     ) -> Result<Option<SpokenFeedback>, SpeechError> {
-        self.feedback_for(&utterance.samples, utterance.onset, utterance.end)
+        let heard = utterance.heard_samples();
+        if let Some(done) = self.speculation.take()
+            && done.onset == utterance.onset
+            && done.heard == heard.len()
+        {
+            return Ok(done.feedback);
+        }
+        self.feedback_for(heard, utterance.onset, utterance.end)
+    }
+
+    /// Transcribes and scores `paused` (an utterance as it stood at a pause) ahead of its
+    /// close, replacing any earlier speculation, and returns the value kept for the close.
+    /// On an error nothing is kept, and the close tries again.
+    pub fn speculate(&mut self, paused: &Utterance) -> Result<Option<SpokenFeedback>, SpeechError> {
+        self.speculation = None;
+        let heard = paused.heard_samples();
+        let feedback = self.feedback_for(heard, paused.onset, paused.end)?;
+        self.speculation = Some(Speculation {
+            onset: paused.onset,
+            heard: heard.len(),
+            feedback: feedback.clone(),
+        });
+        Ok(feedback)
     }
 
     /// [`SpeechPipeline::feedback`] for raw 16 kHz samples with their onset and end times.

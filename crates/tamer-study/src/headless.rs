@@ -41,7 +41,8 @@
 //! `min_gap_seconds` after. With `clips` it plays a clip of the verdict's sign through the
 //! voice detector, Whisper and the sentiment model; without, the phrase's text is scored
 //! by the sentiment model (`"scorer": "model"`) or the bank's own rating (`"bank"`) and
-//! reported on the detector's timing plus `scoring_seconds`.
+//! reported on the detector's timing, with `scoring_seconds` counted from the pause that
+//! ends the speech (see [`modelled_speech_timing`]).
 //!
 //! Loading refuses what would fail, hang or silently never happen later: a `pause` with no
 //! later `resume`, `skip` or `abort` in its block, a block's events out of time order, an
@@ -840,7 +841,7 @@ impl Runner<'_, '_> {
     /// Transcribes and scores a detected utterance: what the session hears of it.
     fn hear(&mut self, utterance: &Utterance) -> UtteranceEvent {
         let pipeline = self.speech.as_deref_mut().expect("checked at start");
-        let key = samples_key(&utterance.samples);
+        let key = samples_key(utterance.heard_samples());
         let result = match self
             .heard
             .get(&key)
@@ -1031,15 +1032,17 @@ impl SpeechSeam for ScriptSeam<'_, '_, '_> {
     }
 }
 
-/// When the session hears of a phrase spoken into the voice detector, with the scorer
-/// taking `scoring_seconds` after the detector closes the utterance: the onset once the
-/// detector has heard `min_speech_s` of speech, the score `hangover_s` of silence after
-/// the end plus the scoring time. The simulator and headless scripts both use it.
+/// When the session hears of a phrase spoken into the voice detector, with Whisper and the
+/// scorer taking `scoring_seconds` from the pause the detector reports `pause_s` after the
+/// speech ends: the onset once the detector has heard `min_speech_s` of speech, the score
+/// when the detector closes the utterance (`hangover_s` of silence after the end) or when
+/// the scoring finishes, whichever is later. The simulator and headless scripts both use it.
 pub fn modelled_speech_timing(scoring_seconds: f64) -> SpeechTiming {
     let vad = VadConfig::default();
     SpeechTiming {
         onset_report_seconds: vad.min_speech_s,
         close_seconds: vad.hangover_s,
+        pause_report_seconds: Some(vad.pause_s),
         scoring_seconds,
     }
 }
@@ -1120,7 +1123,7 @@ impl Occupant for ScriptOccupant<'_, '_, '_> {
                 }
                 Due::Score(utterance) => {
                     let heard = self.ctx.hear(&utterance);
-                    let at = time + micros(self.ctx.script.scoring_seconds);
+                    let at = micros(utterance.value_ready_at(self.ctx.script.scoring_seconds));
                     self.push(at, Due::Heard(heard, Recording::from(utterance)));
                 }
                 Due::Heard(event, recording) => {

@@ -29,16 +29,26 @@ pub(crate) enum Heard {
 /// Runs a recording through the capture pipeline as if heard from `start` on, and returns
 /// what it reports when: the speech onset as soon as the detector is sure, and each
 /// finished utterance when the detector closes it. With push-to-talk the participant
-/// holds the key for the whole recording.
+/// holds the key for the whole recording. After the recording the room is quiet for as
+/// long as the detector's hangover, so that it closes the last utterance when it would
+/// live, not where the file happens to end.
 pub(crate) fn capture(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(f64, Heard)> {
     let mut pipeline =
         CapturePipeline::new(SAMPLE_RATE, 1, mode, start).expect("16 kHz mono is supported");
     let mut events = Vec::new();
     pipeline.press(start, &mut events);
-    for chunk in audio.samples.chunks((SAMPLE_RATE / 100) as usize) {
+    let block = (SAMPLE_RATE / 100) as usize;
+    for chunk in audio.samples.chunks(block) {
         pipeline.push(chunk, &mut events);
     }
     pipeline.release(start + audio.duration(), &mut events);
+    if let SegmentMode::Vad(detector) = mode {
+        let frames = (detector.hangover_s / detector.frame_s).ceil() as usize + 1;
+        let quiet = vec![0.0; frames * (detector.frame_s * f64::from(SAMPLE_RATE)) as usize];
+        for chunk in quiet.chunks(block) {
+            pipeline.push(chunk, &mut events);
+        }
+    }
     pipeline.finish(&mut events);
     events
         .into_iter()
@@ -47,6 +57,8 @@ pub(crate) fn capture(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(
                 Some((detected_at, Heard::Started(onset)))
             }
             CaptureEvent::Speech(VadEvent::Utterance(u)) => Some((u.emitted_at, Heard::Closed(u))),
+            // A pause changes when a value is ready, not what it is
+            // (`Utterance::value_ready_at`).
             _ => None,
         })
         .collect()
@@ -109,8 +121,9 @@ pub struct RecordedSpeech {
 
 impl RecordedSpeech {
     /// Loads the recording of every phrase of `bank` from `dir` (the bank says how far
-    /// into its clip each phrase's speech starts). Scores arrive `scoring_seconds` after
-    /// the detector closes an utterance.
+    /// into its clip each phrase's speech starts). Transcribing and scoring take
+    /// `scoring_seconds`, begun at the pause that ended the utterance (so a score arrives at
+    /// the close or that long after the pause, whichever is later).
     pub fn load(
         bank: &PhraseBank,
         dir: &Path,
@@ -144,7 +157,7 @@ impl RecordedSpeech {
 
     /// Transcribes and scores a detected utterance, once per distinct utterance.
     fn hear(&self, u: &Utterance) -> UtteranceEvent {
-        let key = samples_key(&u.samples);
+        let key = samples_key(u.heard_samples());
         let known = self.heard.lock().expect("not poisoned").get(&key).cloned();
         let result = match known {
             Some(known) => Ok(known),
@@ -183,7 +196,8 @@ impl SpeechSeam for RecordedSpeech {
                     inputs.push((micros(at), UtteranceEvent::SpeechStarted { onset }));
                 }
                 Heard::Closed(u) => {
-                    inputs.push((micros(at + self.scoring_seconds), self.hear(&u)));
+                    let ready = u.value_ready_at(self.scoring_seconds);
+                    inputs.push((micros(ready), self.hear(&u)));
                 }
             }
         }

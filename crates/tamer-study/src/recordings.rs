@@ -115,6 +115,7 @@ mod tests {
             onset,
             end,
             emitted_at: end + 0.3,
+            pause: None,
         })
     }
 

@@ -44,13 +44,28 @@ pub struct SpeechTiming {
     pub onset_report_seconds: f64,
     /// From the acoustic end to the detector closing the utterance.
     pub close_seconds: f64,
-    /// From the close to the score: Whisper and the sentiment model.
+    /// From the acoustic end to the detector reporting the pause that transcription starts
+    /// from; `None` when it starts at the close.
+    pub pause_report_seconds: Option<f64>,
+    /// Whisper and the sentiment model, begun at the pause (or the close).
     pub scoring_seconds: f64,
+}
+
+impl SpeechTiming {
+    /// From the acoustic end to the score: at the close, or when the transcription begun at
+    /// the pause finishes, whichever is later (the close's job is to make sure the speech
+    /// did not resume).
+    pub fn score_seconds(&self) -> f64 {
+        match self.pause_report_seconds {
+            Some(pause) => self.close_seconds.max(pause + self.scoring_seconds),
+            None => self.close_seconds + self.scoring_seconds,
+        }
+    }
 }
 
 /// A phrase scored from its text by a sentiment scorer (the real model, or the bank's
 /// ratings), reported on [`SpeechTiming`]: onset reported after `onset_report_seconds`,
-/// the score at the end + `close_seconds` + `scoring_seconds`.
+/// the score [`SpeechTiming::score_seconds`] after the end.
 pub struct ModelledSpeech<S> {
     scorer: S,
     timing: SpeechTiming,
@@ -81,7 +96,7 @@ impl<S: SentimentScorer> SpeechSeam for ModelledSpeech<S> {
                     },
                 ),
                 (
-                    end + micros(t.close_seconds + t.scoring_seconds),
+                    end + micros(t.score_seconds()),
                     UtteranceEvent::Scored {
                         transcript: utterance.text.clone(),
                         score,
@@ -373,6 +388,7 @@ mod tests {
         let timing = SpeechTiming {
             onset_report_seconds: 0.1,
             close_seconds: 0.24,
+            pause_report_seconds: None,
             scoring_seconds: 0.3,
         };
         let mut seam = ModelledSpeech::new(Half, timing);
@@ -403,5 +419,20 @@ mod tests {
                 ),
             ]
         );
+    }
+
+    /// Scoring begun at the pause hides behind the close when it is quicker than the
+    /// hangover, and shows past it when slower; without a pause it follows the close.
+    #[test]
+    fn the_score_comes_at_the_close_or_when_scoring_begun_at_the_pause_ends() {
+        let timing = |pause, scoring_seconds| SpeechTiming {
+            onset_report_seconds: 0.1,
+            close_seconds: 0.5,
+            pause_report_seconds: pause,
+            scoring_seconds,
+        };
+        assert!((timing(None, 0.3).score_seconds() - 0.8).abs() < 1e-12);
+        assert!((timing(Some(0.02), 0.3).score_seconds() - 0.5).abs() < 1e-12);
+        assert!((timing(Some(0.02), 0.6).score_seconds() - 0.62).abs() < 1e-12);
     }
 }

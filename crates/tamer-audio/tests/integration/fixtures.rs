@@ -61,21 +61,45 @@ fn utterances(events: &[VadEvent]) -> Vec<&Utterance> {
         .iter()
         .filter_map(|e| match e {
             VadEvent::Utterance(u) => Some(u),
-            VadEvent::SpeechStarted { .. } => None,
+            VadEvent::SpeechStarted { .. } | VadEvent::Paused(_) => None,
         })
         .collect()
 }
 
 /// Every SpeechStarted is followed by the Utterance with the same onset, and each SpeechStarted
-/// arrives within 150 ms of its onset (long before the utterance ends).
+/// arrives within 150 ms of its onset (long before the utterance ends). Between them come the
+/// pauses the speech made, each after the last speech frame it follows; the utterance ends
+/// with the last of them (speech did not resume after it).
 fn check_pairing(events: &[VadEvent], file: &str) {
-    assert_eq!(events.len() % 2, 0, "{file}: {events:?}");
-    for pair in events.chunks(2) {
-        let (VadEvent::SpeechStarted { onset, detected_at }, VadEvent::Utterance(u)) =
-            (&pair[0], &pair[1])
-        else {
-            panic!("{file}: events out of order: {pair:?}");
+    let mut rest = events;
+    while let Some((first, after)) = rest.split_first() {
+        let VadEvent::SpeechStarted { onset, detected_at } = first else {
+            panic!("{file}: events out of order: {rest:?}");
         };
+        let pauses = after
+            .iter()
+            .take_while(|e| matches!(e, VadEvent::Paused(_)))
+            .count();
+        let Some(VadEvent::Utterance(u)) = after.get(pauses) else {
+            panic!("{file}: no utterance after the pauses: {after:?}");
+        };
+        for paused in &after[..pauses] {
+            let VadEvent::Paused(p) = paused else {
+                unreachable!("counted above")
+            };
+            assert_eq!(p.onset, *onset, "{file}");
+            assert!(
+                p.emitted_at > p.end && p.emitted_at <= u.emitted_at,
+                "{file}: {p:?}"
+            );
+        }
+        if let Some(VadEvent::Paused(last)) = pauses.checked_sub(1).map(|i| &after[i]) {
+            assert_eq!(
+                u.pause, last.pause,
+                "{file}: the utterance ends with its last pause"
+            );
+            assert_eq!(u.heard_samples(), &last.samples[..], "{file}");
+        }
         assert_eq!(*onset, u.onset, "{file}");
         assert!(
             detected_at - onset <= 0.15,
@@ -83,6 +107,7 @@ fn check_pairing(events: &[VadEvent], file: &str) {
             detected_at - onset
         );
         assert!(*detected_at < u.end, "{file}: onset reported after the end");
+        rest = &after[pauses + 1..];
     }
 }
 

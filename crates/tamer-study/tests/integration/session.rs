@@ -534,6 +534,7 @@ fn a_recorded_utterance_is_saved_before_its_record_which_names_it() {
         onset: start + 0.25,
         end: start + 0.8465,
         emitted_at: start + clip.duration(),
+        pause: None,
     };
     for keep in [true, false] {
         let dir = tempfile::tempdir().unwrap();
