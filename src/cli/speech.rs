@@ -8,8 +8,8 @@
 //!
 //! The first two sets say where in each clip the speech ends, so latency is measured from
 //! that acoustic end. Each clip is replayed in virtual time through the voice detector, with
-//! a second of silence after it so the detector closes the utterance by its hangover as it
-//! would live (not at the end of the file), and one speech worker runs the jobs the study's
+//! the room quiet after it so the detector closes the utterance by its hangover as it would
+//! live (not at the end of the file), and one speech worker runs the jobs the study's
 //! speech thread runs, taking the wall-clock time they really take here: transcription begun
 //! at each pause the detector reports (a pause with a later event already waiting is
 //! skipped, as the study skips it), and the close, which takes the speculated value or
@@ -21,7 +21,7 @@ use clap::{Args, Subcommand};
 use serde::Deserialize;
 use std::time::Instant;
 
-use tamer_audio::{CaptureEvent, CapturePipeline, SAMPLE_RATE, SegmentMode, VadConfig, VadEvent};
+use tamer_audio::{CaptureEvent, SegmentMode, VadConfig, VadEvent};
 use tamer_models::ModelsDir;
 use tamer_speech::wer;
 use tamer_speech::{AudioContext, SpeechPipeline, TranscriberConfig};
@@ -124,9 +124,6 @@ struct Segment {
     end_s: f64,
 }
 
-/// Silence played after each clip, so the detector closes by its hangover.
-const TRAILING_SILENCE_S: f64 = 1.0;
-
 /// A clip whose speech the file's annotation times.
 struct Annotated {
     set: &'static str,
@@ -167,18 +164,10 @@ fn sorted(values: impl IntoIterator<Item = f64>) -> Vec<f64> {
     v
 }
 
-/// The detector's pauses and closes for `samples` followed by [`TRAILING_SILENCE_S`].
+/// The detector's pauses and closes for a clip heard live ([`tamer_audio::hear_clip`]: the
+/// room quiet after it until the detector closes).
 fn detector_events(samples: &[f32], detector: &VadConfig) -> Vec<VadEvent> {
-    let mode = SegmentMode::Vad(detector.clone());
-    let mut pipeline =
-        CapturePipeline::new(SAMPLE_RATE, 1, &mode, 0.0).expect("16 kHz mono is supported");
-    let mut events = Vec::new();
-    let silence = vec![0.0; (TRAILING_SILENCE_S * f64::from(SAMPLE_RATE)) as usize];
-    for block in samples.chunks(160).chain(silence.chunks(160)) {
-        pipeline.push(block, &mut events);
-    }
-    pipeline.finish(&mut events);
-    events
+    tamer_audio::hear_clip(samples, 0.0, &SegmentMode::Vad(detector.clone()))
         .into_iter()
         .filter_map(CaptureEvent::into_speech)
         .filter(|e| matches!(e, VadEvent::Paused(_) | VadEvent::Utterance(_)))

@@ -52,7 +52,7 @@ pub use mic::{Clock, MicConfig, Microphone, SILENT_DEVICE_TIMEOUT};
 pub use pipeline::{CaptureEvent, CapturePipeline, LEVEL_INTERVAL_S, SegmentMode};
 pub use playback::Speaker;
 pub use ptt::{HISTORY_S, PushToTalk, PushToTalkConfig};
-pub use replay::{Replay, replay_wav};
+pub use replay::{Replay, hear_clip, replay_wav};
 pub use vad::{Pause, Utterance, VadConfig, VadEvent, VoiceActivityDetector};
 pub use wav::{Audio16k, load_wav, wav_bytes};
 

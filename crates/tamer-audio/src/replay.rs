@@ -3,9 +3,9 @@
 use std::collections::VecDeque;
 use std::path::Path;
 
-use crate::AudioError;
 use crate::pipeline::{CaptureEvent, CapturePipeline, SegmentMode};
 use crate::wav::read_wav;
+use crate::{AudioError, SAMPLE_RATE};
 
 /// Block length fed to the pipeline, like a sound card's 10 ms callback.
 const BLOCK_S: f64 = 0.01;
@@ -45,6 +45,32 @@ pub fn replay_wav(
         queue: VecDeque::new(),
         scratch: Vec::new(),
     })
+}
+
+/// A 16 kHz mono clip heard as a live microphone would hear it from `start_time` on (virtual
+/// seconds): fed in [`BLOCK_S`] blocks, push-to-talk held for the whole clip, and the room
+/// quiet after it for the detector's hangover, so the last utterance closes when it would
+/// live instead of where the clip stops. Returns every event in time order.
+pub fn hear_clip(samples: &[f32], start_time: f64, mode: &SegmentMode) -> Vec<CaptureEvent> {
+    let rate = SAMPLE_RATE as usize;
+    let mut pipeline =
+        CapturePipeline::new(SAMPLE_RATE, 1, mode, start_time).expect("16 kHz mono is supported");
+    let mut events = Vec::new();
+    let block = (BLOCK_S * rate as f64).round() as usize;
+    pipeline.press(start_time, &mut events);
+    for chunk in samples.chunks(block) {
+        pipeline.push(chunk, &mut events);
+    }
+    pipeline.release(start_time + samples.len() as f64 / rate as f64, &mut events);
+    if let SegmentMode::Vad(detector) = mode {
+        let frames = (detector.hangover_s / detector.frame_s).ceil() as usize + 1;
+        let quiet = vec![0.0; frames * (detector.frame_s * rate as f64) as usize];
+        for chunk in quiet.chunks(block) {
+            pipeline.push(chunk, &mut events);
+        }
+    }
+    pipeline.finish(&mut events);
+    events
 }
 
 impl Iterator for Replay {

@@ -213,6 +213,7 @@ pub struct VoiceActivityDetector {
 }
 
 /// Speech in progress (not yet reported while `confirmed` is false).
+#[derive(Clone)]
 struct Active {
     onset: f64,
     start: f64,
@@ -279,14 +280,7 @@ impl VoiceActivityDetector {
             && active.confirmed
         {
             active.samples.extend_from_slice(&self.partial);
-            events.push(VadEvent::Utterance(Utterance {
-                samples: active.samples,
-                start: active.start,
-                onset: active.onset,
-                end: active.last_speech_end,
-                emitted_at: now,
-                pause: active.pause,
-            }));
+            events.push(VadEvent::Utterance(active.into_utterance(now)));
         }
         self.partial.clear();
     }
@@ -369,19 +363,11 @@ impl VoiceActivityDetector {
                     && active.pause.is_none()
                     && t1 - active.last_speech_end >= c.pause_s - EPS
                 {
-                    let pause = Pause {
+                    active.pause = Some(Pause {
                         at: t1,
                         samples: active.samples.len(),
-                    };
-                    active.pause = Some(pause);
-                    events.push(VadEvent::Paused(Utterance {
-                        samples: active.samples.clone(),
-                        start: active.start,
-                        onset: active.onset,
-                        end: active.last_speech_end,
-                        emitted_at: t1,
-                        pause: Some(pause),
-                    }));
+                    });
+                    events.push(VadEvent::Paused(active.clone().into_utterance(t1)));
                 }
                 let silent_long = t1 - active.last_speech_end >= c.hangover_s - EPS;
                 let too_long = active.confirmed && t1 - active.onset >= c.max_utterance_s - EPS;
@@ -392,14 +378,7 @@ impl VoiceActivityDetector {
                         self.floor_db = Some(active.min_db);
                     }
                     if active.confirmed {
-                        events.push(VadEvent::Utterance(Utterance {
-                            samples: active.samples,
-                            start: active.start,
-                            onset: active.onset,
-                            end: active.last_speech_end,
-                            emitted_at: t1,
-                            pause: active.pause,
-                        }));
+                        events.push(VadEvent::Utterance(active.into_utterance(t1)));
                     }
                 }
             }
@@ -408,6 +387,20 @@ impl VoiceActivityDetector {
         self.history.extend(frame.iter().copied());
         let excess = self.history.len().saturating_sub(self.history_len);
         self.history.drain(..excess);
+    }
+}
+
+impl Active {
+    /// The utterance as heard so far, reported at `emitted_at`.
+    fn into_utterance(self, emitted_at: f64) -> Utterance {
+        Utterance {
+            samples: self.samples,
+            start: self.start,
+            onset: self.onset,
+            end: self.last_speech_end,
+            emitted_at,
+            pause: self.pause,
+        }
     }
 }
 

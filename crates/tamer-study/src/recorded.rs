@@ -7,9 +7,7 @@ use crate::session::UtteranceEvent;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
-use tamer_audio::{
-    Audio16k, CaptureEvent, CapturePipeline, SAMPLE_RATE, SegmentMode, Utterance, VadEvent,
-};
+use tamer_audio::{Audio16k, CaptureEvent, SegmentMode, Utterance, VadEvent};
 use tamer_speech::SpeechPipeline;
 use tamer_teacher::{PhraseBank, Utterance as Phrase};
 use tamer_training::{Micros, SpeechSeam, Spoken, micros};
@@ -26,30 +24,13 @@ pub(crate) enum Heard {
     Closed(Utterance),
 }
 
-/// Runs a recording through the capture pipeline as if heard from `start` on, and returns
-/// what it reports when: the speech onset as soon as the detector is sure, and each
-/// finished utterance when the detector closes it. With push-to-talk the participant
-/// holds the key for the whole recording. After the recording the room is quiet for as
-/// long as the detector's hangover, so that it closes the last utterance when it would
-/// live, not where the file happens to end.
+/// Runs a recording through the capture pipeline as if heard from `start` on
+/// ([`tamer_audio::hear_clip`]: the room is quiet after it for the detector's hangover),
+/// and returns what it reports when: the speech onset as soon as the detector is sure, and
+/// each finished utterance when the detector closes it. With push-to-talk the participant
+/// holds the key for the whole recording.
 pub(crate) fn capture(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(f64, Heard)> {
-    let mut pipeline =
-        CapturePipeline::new(SAMPLE_RATE, 1, mode, start).expect("16 kHz mono is supported");
-    let mut events = Vec::new();
-    pipeline.press(start, &mut events);
-    let block = (SAMPLE_RATE / 100) as usize;
-    for chunk in audio.samples.chunks(block) {
-        pipeline.push(chunk, &mut events);
-    }
-    pipeline.release(start + audio.duration(), &mut events);
-    if let SegmentMode::Vad(detector) = mode {
-        let frames = (detector.hangover_s / detector.frame_s).ceil() as usize + 1;
-        let quiet = vec![0.0; frames * (detector.frame_s * f64::from(SAMPLE_RATE)) as usize];
-        for chunk in quiet.chunks(block) {
-            pipeline.push(chunk, &mut events);
-        }
-    }
-    pipeline.finish(&mut events);
+    let events = tamer_audio::hear_clip(&audio.samples, start, mode);
     events
         .into_iter()
         .filter_map(|e| match e {
