@@ -1,5 +1,6 @@
 //! How well a head's scores agree with human ratings.
 use serde::{Deserialize, Serialize};
+use statrs::statistics::Statistics;
 
 /// Labels at least this far from zero count as a verdict in [`sign_agreement`].
 pub const VERDICT_THRESHOLD: f64 = 0.5;
@@ -41,23 +42,8 @@ impl SetMetrics {
 /// Pearson's r; 0 when either side has no variance.
 pub fn pearson(x: &[f64], y: &[f64]) -> f64 {
     assert_eq!(x.len(), y.len(), "pearson needs pairs");
-    let n = x.len() as f64;
-    if x.is_empty() {
-        return 0.0;
-    }
-    let mean_x = x.iter().sum::<f64>() / n;
-    let mean_y = y.iter().sum::<f64>() / n;
-    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
-    for (a, b) in x.iter().zip(y) {
-        sxy += (a - mean_x) * (b - mean_y);
-        sxx += (a - mean_x).powi(2);
-        syy += (b - mean_y).powi(2);
-    }
-    if sxx == 0.0 || syy == 0.0 {
-        0.0
-    } else {
-        sxy / (sxx * syy).sqrt()
-    }
+    let r = x.covariance(y) / (x.std_dev() * y.std_dev());
+    if r.is_finite() { r } else { 0.0 }
 }
 
 /// Mean of |prediction - label|.
