@@ -39,7 +39,8 @@ pub const SILENT_DEVICE_TIMEOUT: Duration = Duration::from_secs(2);
 pub struct MicConfig {
     /// How speech is cut into utterances.
     pub mode: SegmentMode,
-    /// The clock the event times are on.
+    /// The clock the event times are on. It must run at the wall clock's rate: the sample
+    /// count follows it, leaving samples out if it runs slow.
     pub clock: Clock,
     /// The device to open, by its [`InputDevice::id`]; `None` opens the system's default.
     pub device: Option<String>,
