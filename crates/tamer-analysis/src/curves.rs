@@ -43,6 +43,30 @@ pub struct LearningCurve {
     pub points: Vec<CurvePoint>,
 }
 
+impl LearningCurve {
+    /// The curve up to the last episode that at least half of its participants reached. In a
+    /// timed session later episodes are reached only by the quickest few, so their mean is
+    /// not the condition's, and the interval over one or two participants is too wide to
+    /// read (the export keeps every episode).
+    pub fn reached_by_most(&self) -> LearningCurve {
+        let everyone = self
+            .points
+            .iter()
+            .map(|p| p.participants)
+            .max()
+            .unwrap_or(0);
+        LearningCurve {
+            condition: self.condition.clone(),
+            points: self
+                .points
+                .iter()
+                .take_while(|p| 2 * p.participants >= everyone)
+                .cloned()
+                .collect(),
+        }
+    }
+}
+
 /// The learning curves of `domain`, one per condition: those in `order` first (the
 /// models' level order), then any others in sorted order; conditions without episodes
 /// in this domain are left out.
@@ -155,6 +179,30 @@ mod tests {
         let half = 4.302653 * 10.0 / 3f64.sqrt();
         assert!((nlp[0].upper - (-190.0 + half)).abs() < 1e-4, "{nlp:?}");
         assert_eq!((nlp[1].mean, nlp[1].lower), (-150.0, -150.0));
+    }
+
+    /// Four participants reach episode 1, two episode 2, one episode 3: the plotted curve
+    /// ends at episode 2.
+    #[test]
+    fn the_plotted_curve_ends_where_fewer_than_half_remain() {
+        let episodes = table(&[
+            "P1,mc,nlp,1,-200",
+            "P2,mc,nlp,1,-190",
+            "P3,mc,nlp,1,-180",
+            "P4,mc,nlp,1,-170",
+            "P1,mc,nlp,2,-150",
+            "P2,mc,nlp,2,-140",
+            "P1,mc,nlp,3,-100",
+        ]);
+        let curve = &learning_curves(&episodes, "mc", &[]).unwrap()[0];
+        let plotted: Vec<f64> = curve
+            .reached_by_most()
+            .points
+            .iter()
+            .map(|p| p.episode)
+            .collect();
+        assert_eq!(plotted, vec![1.0, 2.0]);
+        assert_eq!(curve.points.len(), 3);
     }
 
     #[test]

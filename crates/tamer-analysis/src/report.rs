@@ -284,10 +284,11 @@ pub fn write_report(
                 )));
                 continue;
             }
+            let plotted: Vec<_> = domain_curves.iter().map(|c| c.reached_by_most()).collect();
             let (png, svg) = learning_curve_plot(
                 &out_dir.join(format!("learning_curve_{domain}")),
                 &format!("Learning curves, {domain}"),
-                &domain_curves,
+                &plotted,
             )?;
             let names = [file_name(&png), file_name(&svg)];
             blocks.push(Block::Figure {
@@ -295,7 +296,8 @@ pub fn write_report(
                 svg: names[1].clone(),
                 caption: format!(
                     "Mean episode return per training episode and condition ({domain}), with \
-                     the 95% t confidence interval over participants"
+                     the 95% t confidence interval over participants; each curve ends at the \
+                     last episode that at least half of its participants reached"
                 ),
             });
             files.extend(names.iter().cloned());
