@@ -249,6 +249,7 @@ fn capture_thread(
             stream_config.channels,
             config.mode,
         );
+        // A rate the pipeline cannot take fails here, at open, not at the first samples.
         CapturePipeline::new(rate, channels, &mode, 0.0)?;
         let pipeline = move |start_time| {
             CapturePipeline::new(rate, channels, &mode, start_time).expect("checked at open")
@@ -370,8 +371,9 @@ fn run_capture(
     }
 }
 
-/// How far the sample count may drift from the device's capture times before it is corrected.
-/// Larger than the jitter of the capture-time estimate, which is a few milliseconds.
+/// How far the sample count may drift from the device's capture times before it is corrected:
+/// above the usual jitter of the capture-time estimate (rarer, longer excursions are what the
+/// median over [`DRIFT_WINDOW`] chunks is for).
 const DRIFT_TOLERANCE_S: f64 = 0.03;
 
 /// How many chunks' capture times the drift is judged over: a median over this many is not
