@@ -7,13 +7,9 @@
 //! [`CapturePipeline`] and sends [`CaptureEvent`]s over an unbounded channel: neither thread
 //! ever waits for the consumer, so transcription can take as long as it likes.
 //!
-//! Times are on the caller's clock. Each callback's samples are timed when the device captured
-//! them: `clock()` read in the callback, less the time cpal says they waited in the device's
-//! buffer (`InputCallbackInfo`'s capture and callback instants). The pipeline counts samples
-//! from the first capture time, and `SampleClock` keeps the count on the later ones. Reading
-//! the clock when the stream is built instead would time every sample too early by the
-//! device's start-up, and credit spoken feedback to steps shown before the speech. A device
-//! that fails, or delivers nothing for [`SILENT_DEVICE_TIMEOUT`], ends the
+//! Times are on the caller's clock: the pipeline starts at `clock()` read just before the stream
+//! starts, and counts samples from there (off by at most the device's start-up latency, tens of
+//! milliseconds). A device that fails, or delivers nothing for [`SILENT_DEVICE_TIMEOUT`], ends the
 //! session with [`CaptureEvent::DeviceLost`] after any utterance in progress.
 
 use std::sync::Arc;
@@ -39,8 +35,7 @@ pub const SILENT_DEVICE_TIMEOUT: Duration = Duration::from_secs(2);
 pub struct MicConfig {
     /// How speech is cut into utterances.
     pub mode: SegmentMode,
-    /// The clock the event times are on. It must run at the wall clock's rate: the sample
-    /// count follows it, leaving samples out if it runs slow.
+    /// The clock the event times are on.
     pub clock: Clock,
     /// The device to open, by its [`InputDevice::id`]; `None` opens the system's default.
     pub device: Option<String>,
@@ -84,8 +79,6 @@ enum Control {
 struct Chunk {
     samples: Vec<f32>,
     dropped_before: usize,
-    /// When the first of `samples` was captured, on the caller's clock.
-    captured_at: f64,
 }
 
 /// A running capture session; dropping it stops the device.
@@ -99,8 +92,6 @@ pub struct Microphone {
     thread: Option<JoinHandle<()>>,
 }
 
-/// The device that opened and the format it delivers.
-#[derive(Clone)]
 struct Opened {
     device: String,
     sample_rate: u32,
@@ -216,19 +207,15 @@ fn capture_thread(
         }
         let stream_config = supported.config();
         let mut dropped = 0usize;
-        let clock = config.clock.clone();
         let stream = device
             .build_input_stream_raw(
                 stream_config,
                 format,
-                move |data: &cpal::Data, info: &cpal::InputCallbackInfo| {
+                move |data: &cpal::Data, _: &cpal::InputCallbackInfo| {
                     let convert = to_f32_converter(data.sample_format()).expect("checked at open");
-                    let stamp = info.timestamp();
-                    let buffered = stamp.callback.duration_since(stamp.capture);
                     let chunk = Chunk {
                         samples: convert(data),
                         dropped_before: dropped,
-                        captured_at: clock() - buffered.as_secs_f64(),
                     };
                     match chunk_tx.try_send(chunk) {
                         Ok(()) => dropped = 0,
@@ -244,16 +231,13 @@ fn capture_thread(
                 Some(Duration::from_secs(2)),
             )
             .map_err(|e| no_device(format!("input device '{name}': {e}")))?;
-        let (rate, channels, mode) = (
+        let start_time = (config.clock)();
+        let pipeline = CapturePipeline::new(
             stream_config.sample_rate,
             stream_config.channels,
-            config.mode,
-        );
-        // A rate the pipeline cannot take fails here, at open, not at the first samples.
-        CapturePipeline::new(rate, channels, &mode, 0.0)?;
-        let pipeline = move |start_time| {
-            CapturePipeline::new(rate, channels, &mode, start_time).expect("checked at open")
-        };
+            &config.mode,
+            start_time,
+        )?;
         stream
             .play()
             .map_err(|e| no_device(format!("input device '{name}': {e}")))?;
@@ -266,14 +250,13 @@ fn capture_thread(
             return;
         }
     };
-    let opened = Opened {
-        device,
+    let _ = ready.send(Ok(Opened {
+        device: device.clone(),
         sample_rate: stream_config.sample_rate,
         channels: stream_config.channels,
-    };
-    let _ = ready.send(Ok(opened.clone()));
+    }));
+
     run_capture(
-        opened,
         pipeline,
         Channels {
             chunks,
@@ -281,6 +264,7 @@ fn capture_thread(
             failures,
             events,
         },
+        device,
         SILENT_DEVICE_TIMEOUT,
     );
 }
@@ -294,51 +278,30 @@ struct Channels {
 }
 
 /// The capture loop: audio, push-to-talk and failures in; events out; until stopped or lost.
-///
-/// The pipeline is built by `new_pipeline` when the first samples arrive, starting at their
-/// capture time; push-to-talk before then waits for it.
 fn run_capture(
-    stream: Opened,
-    new_pipeline: impl FnOnce(f64) -> CapturePipeline,
+    mut pipeline: CapturePipeline,
     ch: Channels,
+    device: String,
     silent_timeout: Duration,
 ) {
-    let mut new_pipeline = Some(new_pipeline);
-    let mut running: Option<(CapturePipeline, SampleClock)> = None;
-    let mut early_presses = Vec::new();
     let mut out = Vec::new();
     let mut last_audio = Instant::now();
     let lost = loop {
         select! {
             recv(ch.chunks) -> chunk => match chunk {
                 Ok(chunk) => {
-                    let (p, clock) = running.get_or_insert_with(|| {
-                        let new = new_pipeline.take().expect("built once");
-                        let mut p = new(chunk.captured_at);
-                        for control in early_presses.drain(..) {
-                            press_or_release(&mut p, control, &mut out);
-                        }
-                        let clock = SampleClock::new(&stream, chunk.captured_at);
-                        (p, clock)
-                    });
-                    match clock.align(&chunk) {
-                        Alignment::Pad(0) => p.push(&chunk.samples, &mut out),
-                        Alignment::Pad(silence) => {
-                            p.push(&vec![0.0; silence], &mut out);
-                            p.push(&chunk.samples, &mut out);
-                        }
-                        Alignment::Drop(n) => p.push(&chunk.samples[n..], &mut out),
+                    if chunk.dropped_before > 0 {
+                        pipeline.push(&vec![0.0; chunk.dropped_before], &mut out);
                     }
+                    pipeline.push(&chunk.samples, &mut out);
                     last_audio = Instant::now();
                 }
                 Err(_) => break Some("the audio stream closed".to_string()),
             },
             recv(ch.control) -> msg => match msg {
+                Ok(Control::Press(t)) => pipeline.press(t, &mut out),
+                Ok(Control::Release(t)) => pipeline.release(t, &mut out),
                 Ok(Control::Stop) | Err(_) => break None,
-                Ok(control) => match &mut running {
-                    Some((p, _)) => press_or_release(p, control, &mut out),
-                    None => early_presses.push(control),
-                },
             },
             recv(ch.failures) -> err => break Some(match err {
                 Ok(e) => e.to_string(),
@@ -357,106 +320,15 @@ fn run_capture(
             let _ = ch.events.send(e);
         }
     };
-    if let Some((p, _)) = &mut running {
-        p.finish(&mut out);
-    }
+    pipeline.finish(&mut out);
     if let Some(reason) = lost {
         out.push(CaptureEvent::DeviceLost(AudioError::DeviceLost {
-            device: stream.device,
+            device,
             reason: reason.trim_end_matches('.').to_string(),
         }));
     }
     for e in out.drain(..) {
         let _ = ch.events.send(e);
-    }
-}
-
-/// How far the sample count may drift from the device's capture times before it is corrected:
-/// above the usual jitter of the capture-time estimate (rarer, longer excursions are what the
-/// median over [`DRIFT_WINDOW`] chunks is for).
-const DRIFT_TOLERANCE_S: f64 = 0.03;
-
-/// How many chunks' capture times the drift is judged over: a median over this many is not
-/// moved by a stalled callback or one wrong estimate (PulseAudio's first can be far off).
-const DRIFT_WINDOW: usize = 32;
-
-/// The stream's sample count on the caller's clock. It starts at the first samples' capture
-/// time, then follows the device: when the median capture time of the last [`DRIFT_WINDOW`]
-/// chunks says the count runs behind (samples skipped by a sound server, a slow sound-card
-/// crystal, a wrong first estimate) the gap becomes silence, and when it runs ahead, samples
-/// are dropped. Without it a long session drifts by the crystal's error, and spoken feedback
-/// is credited to the wrong steps.
-struct SampleClock {
-    rate: f64,
-    channels: usize,
-    start: f64,
-    /// Frames counted so far (pushed, silence included).
-    frames: i64,
-    /// Frames still to be inserted (positive) or left out (negative) to follow the device.
-    owed: i64,
-    /// Each recent chunk's capture time less the count's time for it.
-    recent_errors: std::collections::VecDeque<f64>,
-}
-
-/// How to put a chunk on the sample count.
-enum Alignment {
-    /// Push this many interleaved samples of silence before the chunk.
-    Pad(usize),
-    /// Leave out this many of the chunk's first interleaved samples.
-    Drop(usize),
-}
-
-impl SampleClock {
-    fn new(stream: &Opened, start: f64) -> Self {
-        Self {
-            rate: f64::from(stream.sample_rate),
-            channels: usize::from(stream.channels.max(1)),
-            start,
-            frames: 0,
-            owed: 0,
-            recent_errors: std::collections::VecDeque::with_capacity(DRIFT_WINDOW),
-        }
-    }
-
-    /// Where `chunk` goes on the count; counts it as heard.
-    fn align(&mut self, chunk: &Chunk) -> Alignment {
-        self.owed += (chunk.dropped_before / self.channels) as i64;
-        let frames = (chunk.samples.len() / self.channels) as i64;
-        let first = self.frames + self.owed;
-        let error = chunk.captured_at - (self.start + first as f64 / self.rate);
-        if self.recent_errors.len() == DRIFT_WINDOW {
-            self.recent_errors.pop_front();
-        }
-        self.recent_errors.push_back(error);
-        if self.recent_errors.len() == DRIFT_WINDOW {
-            let mut sorted: Vec<f64> = self.recent_errors.iter().copied().collect();
-            sorted.sort_by(f64::total_cmp);
-            let drift = sorted[DRIFT_WINDOW / 2];
-            if drift.abs() > DRIFT_TOLERANCE_S {
-                self.owed += (drift * self.rate).round() as i64;
-                self.recent_errors.clear();
-            }
-        }
-        // Frames of silence before the chunk, or (negative) of the chunk left out; what a short
-        // chunk cannot give is left out of the next ones.
-        let shift = self.owed.max(-frames);
-        self.owed -= shift;
-        self.frames += shift + frames;
-        let samples = shift.unsigned_abs() as usize * self.channels;
-        if shift >= 0 {
-            Alignment::Pad(samples)
-        } else {
-            Alignment::Drop(samples)
-        }
-    }
-}
-
-/// Applies a push-to-talk press or release (the loop handles `Stop`).
-fn press_or_release(pipeline: &mut CapturePipeline, control: Control, out: &mut Vec<CaptureEvent>) {
-    match control {
-        Control::Press(t) => pipeline.press(t, out),
-        Control::Release(t) => pipeline.release(t, out),
-        Control::Stop => {}
     }
 }
 
@@ -503,7 +375,7 @@ mod tests {
         let (fail_tx, failures) = bounded(4);
         let (events, events_rx) = unbounded();
         let mode = SegmentMode::Vad(VadConfig::default());
-        let pipeline = move |start| CapturePipeline::new(16_000, 1, &mode, start).unwrap();
+        let pipeline = CapturePipeline::new(16_000, 1, &mode, 0.0).unwrap();
         let ch = Channels {
             chunks,
             control,
@@ -516,12 +388,7 @@ mod tests {
             failures: fail_tx,
             events: events_rx,
             thread: std::thread::spawn(move || {
-                let stream = Opened {
-                    device: "test mic".into(),
-                    sample_rate: 16_000,
-                    channels: 1,
-                };
-                run_capture(stream, pipeline, ch, timeout)
+                run_capture(pipeline, ch, "test mic".into(), timeout)
             }),
         }
     }
@@ -547,14 +414,12 @@ mod tests {
             .send(Chunk {
                 samples: vec![0.0; 8_000],
                 dropped_before: 0,
-                captured_at: 0.0,
             })
             .unwrap();
         chunks
             .send(Chunk {
                 samples: tone(6_400),
                 dropped_before: 0,
-                captured_at: 0.0,
             })
             .unwrap();
         std::thread::sleep(Duration::from_millis(100));
@@ -598,14 +463,12 @@ mod tests {
             .send(Chunk {
                 samples: vec![0.0; 8_000],
                 dropped_before: 0,
-                captured_at: 0.0,
             })
             .unwrap();
         chunks
             .send(Chunk {
                 samples: tone(8_000),
                 dropped_before: 8_000,
-                captured_at: 1.0,
             })
             .unwrap();
         std::thread::sleep(Duration::from_millis(100));
@@ -619,81 +482,6 @@ mod tests {
             })
             .collect();
         assert_eq!(onsets, vec![1.0]);
-    }
-
-    /// The onsets of speech in a stream sent as 10 ms chunks: each part is (the capture time
-    /// of its first sample, its samples).
-    fn onsets(parts: Vec<(f64, Vec<f32>)>, late_every: Option<usize>) -> Vec<f64> {
-        let h = start(Duration::from_secs(60));
-        let mut sent = 0;
-        for (captured_at, samples) in parts {
-            for (i, chunk) in samples.chunks(160).enumerate() {
-                sent += 1;
-                let late = late_every.is_some_and(|n| sent % n == 0);
-                h.chunks
-                    .send(Chunk {
-                        samples: chunk.to_vec(),
-                        dropped_before: 0,
-                        captured_at: captured_at + i as f64 * 0.01 + if late { 0.1 } else { 0.0 },
-                    })
-                    .unwrap();
-            }
-        }
-        std::thread::sleep(Duration::from_millis(200));
-        h.control.send(Control::Stop).unwrap();
-        h.thread.join().unwrap();
-        h.events
-            .try_iter()
-            .filter_map(|e| match e {
-                CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => {
-                    Some((onset * 1e6).round() / 1e6)
-                }
-                _ => None,
-            })
-            .collect()
-    }
-
-    /// The clock starts when the first samples were captured: at 2.0 s, 0.5 s of silence, then
-    /// the tone: onset 2.5 s. One chunk in five reported 0.1 s late (a stalled callback) moves
-    /// nothing.
-    #[test]
-    fn the_first_samples_capture_time_starts_the_clock() {
-        for late_every in [None, Some(5)] {
-            let parts = vec![(2.0, vec![0.0; 8_000]), (2.5, tone(8_000))];
-            assert_eq!(onsets(parts, late_every), vec![2.5], "late {late_every:?}");
-        }
-    }
-
-    /// Samples the device skipped become silence: 0.5 s of silence captured from 2.0 s, the
-    /// stream jumps to 3.0 s (0.5 s never arrived), and the tone captured at 3.5 s has its onset
-    /// there, not at 3.0 s. The same when only the first estimate was wrong (0.2 s early, as
-    /// PulseAudio's first callback can be).
-    #[test]
-    fn samples_the_device_skipped_become_silence() {
-        let skipped = vec![
-            (2.0, vec![0.0; 8_000]),
-            (3.0, vec![0.0; 8_000]),
-            (3.5, tone(8_000)),
-        ];
-        assert_eq!(onsets(skipped, None), vec![3.5]);
-        let wrong_first = vec![
-            (1.8, vec![0.0; 160]),
-            (2.01, vec![0.0; 7_840]),
-            (2.5, tone(8_000)),
-        ];
-        assert_eq!(onsets(wrong_first, None), vec![2.5]);
-    }
-
-    /// A device that delivers more than the time that passed (a fast crystal, here 0.1 s at
-    /// once) loses samples to stay on the clock: the tone captured at 2.9 s has its onset there.
-    #[test]
-    fn a_device_ahead_of_the_clock_loses_samples() {
-        let parts = vec![
-            (2.0, vec![0.0; 8_000]),
-            (2.4, vec![0.0; 8_000]),
-            (2.9, tone(8_000)),
-        ];
-        assert_eq!(onsets(parts, None), vec![2.9]);
     }
 
     /// A device that goes quiet without an error (unplugged on some systems) is reported lost.
