@@ -54,7 +54,8 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
     let microphone =
         Microphone::open(MicConfig::new(mode, clock.clone()).on_device(args.microphone.clone()))?;
     eprintln!(
-        "listening on '{}' ({} Hz, {} channel(s)); speak, Ctrl-C to stop",
+        "[{:7.2} s] listening on '{}' ({} Hz, {} channel(s)); speak, Ctrl-C to stop",
+        clock(),
         microphone.device_name(),
         microphone.device_sample_rate(),
         microphone.device_channels()

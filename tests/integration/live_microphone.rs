@@ -251,15 +251,20 @@ fn listen_hears_clips_played_into_a_virtual_microphone() {
     let stderr = lines(listen.stderr.take().unwrap());
     let mut said = Vec::new();
     let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
+    let listening_at = loop {
         let line = stderr
             .recv_timeout(deadline.saturating_duration_since(Instant::now()))
             .unwrap_or_else(|_| panic!("listen never opened the device; it said {said:?}"));
         said.push(line.clone());
-        if line.starts_with("listening on") {
-            break;
+        if let Some((time, _)) = line.split_once(" s] listening on") {
+            break time.trim_start_matches('[').trim().parse::<f64>().unwrap();
         }
-    }
+    };
+    // Played a while after the stream opened, so that samples timed from the stream's opening
+    // rather than from their arrival would show (the sound server starts delivering late).
+    let heard_line = Instant::now();
+    std::thread::sleep(Duration::from_secs(2));
+    let played_after = heard_line.elapsed().as_secs_f64();
     mic.play(&Path::new(ROOT).join(CLIP));
 
     let mut heard = Vec::new();
@@ -286,6 +291,18 @@ fn listen_hears_clips_played_into_a_virtual_microphone() {
     let _ = listen.wait();
     said.extend(stderr.try_iter());
     assert_heard_the_clip(&heard);
+    // The clip is played `played_after` s after listen said it was listening, and its first
+    // word starts 0.5 s in, so its onset cannot be earlier than that (allowing 0.1 s for the
+    // detector): samples timed from when the stream was built came 0.8-1.4 s early.
+    let first_word = clip_segments()[0].2;
+    let earliest = listening_at + played_after + first_word - 0.1;
+    assert!(
+        heard[0].2 >= earliest,
+        "the first phrase's onset {:.3} s is before the clip could have reached the microphone \
+         ({earliest:.3} s: listening at {listening_at:.3} s, played {played_after:.3} s later, \
+         first word {first_word} s into the clip)",
+        heard[0].2
+    );
     assert!(
         said[..].iter().any(|l| l.contains("48000 Hz")),
         "captured at the sink's 48 kHz (resampled to 16 kHz): {said:?}"

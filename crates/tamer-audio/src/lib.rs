@@ -41,6 +41,7 @@ mod playback;
 mod ptt;
 mod replay;
 mod resample;
+mod sample_clock;
 mod vad;
 mod wav;
 

@@ -7,9 +7,11 @@
 //! [`CapturePipeline`] and sends [`CaptureEvent`]s over an unbounded channel: neither thread
 //! ever waits for the consumer, so transcription can take as long as it likes.
 //!
-//! Times are on the caller's clock: the pipeline starts at `clock()` read just before the stream
-//! starts, and counts samples from there (off by at most the device's start-up latency, tens of
-//! milliseconds). A device that fails, or delivers nothing for [`SILENT_DEVICE_TIMEOUT`], ends the
+//! Times are on the caller's clock: each callback reads `clock()` as it arrives, and
+//! [`SampleClock`](crate::sample_clock) places the samples from those arrival times (the
+//! earliest bound over the stream's first half second, then a check every ten seconds for a
+//! device that drifts). The capture thread holds the first half second until the start is
+//! known. A device that fails, or delivers nothing for [`SILENT_DEVICE_TIMEOUT`], ends the
 //! session with [`CaptureEvent::DeviceLost`] after any utterance in progress.
 
 use std::sync::Arc;
@@ -23,8 +25,10 @@ use crossbeam_channel::{Receiver, Sender, bounded, select, unbounded};
 use crate::AudioError;
 use crate::devices::{self, Direction};
 use crate::pipeline::{CaptureEvent, CapturePipeline, SegmentMode};
+use crate::sample_clock::{Alignment, Anchor, SampleClock};
 
-/// The caller's clock in seconds, read when capture starts and on push-to-talk presses.
+/// The caller's clock in seconds, read as each device callback arrives and on push-to-talk
+/// presses. It must run at real time: the samples are placed on it by their arrival.
 pub type Clock = Arc<dyn Fn() -> f64 + Send + Sync>;
 
 /// A device that delivers no audio for this long counts as lost (unplugged without an error).
@@ -79,6 +83,8 @@ enum Control {
 struct Chunk {
     samples: Vec<f32>,
     dropped_before: usize,
+    /// When the callback that delivered them ran, on the caller's clock.
+    arrived_at: f64,
 }
 
 /// A running capture session; dropping it stops the device.
@@ -92,6 +98,8 @@ pub struct Microphone {
     thread: Option<JoinHandle<()>>,
 }
 
+/// The device that opened and the format it delivers.
+#[derive(Clone)]
 struct Opened {
     device: String,
     sample_rate: u32,
@@ -207,15 +215,18 @@ fn capture_thread(
         }
         let stream_config = supported.config();
         let mut dropped = 0usize;
+        let clock = config.clock.clone();
         let stream = device
             .build_input_stream_raw(
                 stream_config,
                 format,
                 move |data: &cpal::Data, _: &cpal::InputCallbackInfo| {
+                    let arrived_at = clock();
                     let convert = to_f32_converter(data.sample_format()).expect("checked at open");
                     let chunk = Chunk {
                         samples: convert(data),
                         dropped_before: dropped,
+                        arrived_at,
                     };
                     match chunk_tx.try_send(chunk) {
                         Ok(()) => dropped = 0,
@@ -231,13 +242,15 @@ fn capture_thread(
                 Some(Duration::from_secs(2)),
             )
             .map_err(|e| no_device(format!("input device '{name}': {e}")))?;
-        let start_time = (config.clock)();
-        let pipeline = CapturePipeline::new(
+        let (rate, channels, mode) = (
             stream_config.sample_rate,
             stream_config.channels,
-            &config.mode,
-            start_time,
-        )?;
+            config.mode,
+        );
+        CapturePipeline::new(rate, channels, &mode, 0.0)?;
+        let pipeline = move |start_time| {
+            CapturePipeline::new(rate, channels, &mode, start_time).expect("checked at open")
+        };
         stream
             .play()
             .map_err(|e| no_device(format!("input device '{name}': {e}")))?;
@@ -250,13 +263,14 @@ fn capture_thread(
             return;
         }
     };
-    let _ = ready.send(Ok(Opened {
-        device: device.clone(),
+    let opened = Opened {
+        device,
         sample_rate: stream_config.sample_rate,
         channels: stream_config.channels,
-    }));
-
+    };
+    let _ = ready.send(Ok(opened.clone()));
     run_capture(
+        opened,
         pipeline,
         Channels {
             chunks,
@@ -264,7 +278,6 @@ fn capture_thread(
             failures,
             events,
         },
-        device,
         SILENT_DEVICE_TIMEOUT,
     );
 }
@@ -278,30 +291,36 @@ struct Channels {
 }
 
 /// The capture loop: audio, push-to-talk and failures in; events out; until stopped or lost.
+///
+/// `new_pipeline` builds the pipeline at the stream's start once [`Anchor`] knows it; until
+/// then audio and push-to-talk wait.
 fn run_capture(
-    mut pipeline: CapturePipeline,
+    stream: Opened,
+    new_pipeline: impl FnOnce(f64) -> CapturePipeline,
     ch: Channels,
-    device: String,
     silent_timeout: Duration,
 ) {
+    let channels = usize::from(stream.channels.max(1));
+    let mut stage = Stage::Anchoring {
+        anchor: Anchor::new(stream.sample_rate),
+        held: Vec::new(),
+        presses: Vec::new(),
+        new_pipeline: Some(new_pipeline),
+    };
     let mut out = Vec::new();
     let mut last_audio = Instant::now();
     let lost = loop {
         select! {
             recv(ch.chunks) -> chunk => match chunk {
                 Ok(chunk) => {
-                    if chunk.dropped_before > 0 {
-                        pipeline.push(&vec![0.0; chunk.dropped_before], &mut out);
-                    }
-                    pipeline.push(&chunk.samples, &mut out);
+                    stage.hear(chunk, stream.sample_rate, channels, &mut out);
                     last_audio = Instant::now();
                 }
                 Err(_) => break Some("the audio stream closed".to_string()),
             },
             recv(ch.control) -> msg => match msg {
-                Ok(Control::Press(t)) => pipeline.press(t, &mut out),
-                Ok(Control::Release(t)) => pipeline.release(t, &mut out),
                 Ok(Control::Stop) | Err(_) => break None,
+                Ok(control) => stage.control(control, &mut out),
             },
             recv(ch.failures) -> err => break Some(match err {
                 Ok(e) => e.to_string(),
@@ -320,15 +339,104 @@ fn run_capture(
             let _ = ch.events.send(e);
         }
     };
-    pipeline.finish(&mut out);
+    if let Stage::Running { pipeline, .. } = &mut stage {
+        pipeline.finish(&mut out);
+    }
     if let Some(reason) = lost {
         out.push(CaptureEvent::DeviceLost(AudioError::DeviceLost {
-            device,
+            device: stream.device,
             reason: reason.trim_end_matches('.').to_string(),
         }));
     }
     for e in out.drain(..) {
         let _ = ch.events.send(e);
+    }
+}
+
+/// Before the stream's start is known, and after.
+enum Stage<F> {
+    Anchoring {
+        anchor: Anchor,
+        held: Vec<Chunk>,
+        presses: Vec<Control>,
+        new_pipeline: Option<F>,
+    },
+    Running {
+        /// Boxed: the pipeline's buffers make it far larger than the anchoring stage.
+        pipeline: Box<CapturePipeline>,
+        clock: SampleClock,
+    },
+}
+
+impl<F: FnOnce(f64) -> CapturePipeline> Stage<F> {
+    /// Takes one callback's samples: held until the start is known, then on the count.
+    fn hear(&mut self, chunk: Chunk, rate: u32, channels: usize, out: &mut Vec<CaptureEvent>) {
+        match self {
+            Self::Running { pipeline, clock } => {
+                push_on_count(pipeline, clock, &chunk, channels, out);
+            }
+            Self::Anchoring {
+                anchor,
+                held,
+                presses,
+                new_pipeline,
+            } => {
+                let frames = chunk.samples.len() / channels;
+                let lost = chunk.dropped_before / channels;
+                let start = anchor.observe(lost, frames, chunk.arrived_at);
+                held.push(chunk);
+                let Some(start) = start else { return };
+                let mut pipeline = new_pipeline.take().expect("built once")(start);
+                let mut clock = SampleClock::new(rate, start);
+                for chunk in held.drain(..) {
+                    push_on_count(&mut pipeline, &mut clock, &chunk, channels, out);
+                }
+                for control in presses.drain(..) {
+                    press_or_release(&mut pipeline, control, out);
+                }
+                *self = Self::Running {
+                    pipeline: Box::new(pipeline),
+                    clock,
+                };
+            }
+        }
+    }
+
+    /// A push-to-talk press or release: applied, or kept until the pipeline exists.
+    fn control(&mut self, control: Control, out: &mut Vec<CaptureEvent>) {
+        match self {
+            Self::Anchoring { presses, .. } => presses.push(control),
+            Self::Running { pipeline, .. } => press_or_release(pipeline, control, out),
+        }
+    }
+}
+
+/// Puts one callback's samples on the count: silence first where frames were lost or the
+/// device ran slow, fewer samples where it ran fast.
+fn push_on_count(
+    pipeline: &mut CapturePipeline,
+    clock: &mut SampleClock,
+    chunk: &Chunk,
+    channels: usize,
+    out: &mut Vec<CaptureEvent>,
+) {
+    let frames = chunk.samples.len() / channels;
+    match clock.align(chunk.dropped_before / channels, frames, chunk.arrived_at) {
+        Alignment::Pad(0) => pipeline.push(&chunk.samples, out),
+        Alignment::Pad(silence) => {
+            pipeline.push(&vec![0.0; silence * channels], out);
+            pipeline.push(&chunk.samples, out);
+        }
+        Alignment::Drop(n) => pipeline.push(&chunk.samples[n * channels..], out),
+    }
+}
+
+/// Applies a push-to-talk press or release (the loop handles `Stop`).
+fn press_or_release(pipeline: &mut CapturePipeline, control: Control, out: &mut Vec<CaptureEvent>) {
+    match control {
+        Control::Press(t) => pipeline.press(t, out),
+        Control::Release(t) => pipeline.release(t, out),
+        Control::Stop => {}
     }
 }
 
@@ -375,7 +483,12 @@ mod tests {
         let (fail_tx, failures) = bounded(4);
         let (events, events_rx) = unbounded();
         let mode = SegmentMode::Vad(VadConfig::default());
-        let pipeline = CapturePipeline::new(16_000, 1, &mode, 0.0).unwrap();
+        let pipeline = move |start| CapturePipeline::new(16_000, 1, &mode, start).unwrap();
+        let stream = Opened {
+            device: "test mic".into(),
+            sample_rate: 16_000,
+            channels: 1,
+        };
         let ch = Channels {
             chunks,
             control,
@@ -387,9 +500,16 @@ mod tests {
             control: control_tx,
             failures: fail_tx,
             events: events_rx,
-            thread: std::thread::spawn(move || {
-                run_capture(pipeline, ch, "test mic".into(), timeout)
-            }),
+            thread: std::thread::spawn(move || run_capture(stream, pipeline, ch, timeout)),
+        }
+    }
+
+    /// Samples delivered by a callback at `arrived_at` s, after `dropped_before` were lost.
+    fn chunk(samples: Vec<f32>, dropped_before: usize, arrived_at: f64) -> Chunk {
+        Chunk {
+            samples,
+            dropped_before,
+            arrived_at,
         }
     }
 
@@ -410,18 +530,8 @@ mod tests {
             events,
             thread: t,
         } = start(Duration::from_secs(60));
-        chunks
-            .send(Chunk {
-                samples: vec![0.0; 8_000],
-                dropped_before: 0,
-            })
-            .unwrap();
-        chunks
-            .send(Chunk {
-                samples: tone(6_400),
-                dropped_before: 0,
-            })
-            .unwrap();
+        chunks.send(chunk(vec![0.0; 8_000], 0, 0.5)).unwrap();
+        chunks.send(chunk(tone(6_400), 0, 0.9)).unwrap();
         std::thread::sleep(Duration::from_millis(100));
         failures
             .send(cpal::Error::new(ErrorKind::DeviceNotAvailable))
@@ -459,18 +569,8 @@ mod tests {
             events,
             thread: t,
         } = start(Duration::from_secs(60));
-        chunks
-            .send(Chunk {
-                samples: vec![0.0; 8_000],
-                dropped_before: 0,
-            })
-            .unwrap();
-        chunks
-            .send(Chunk {
-                samples: tone(8_000),
-                dropped_before: 8_000,
-            })
-            .unwrap();
+        chunks.send(chunk(vec![0.0; 8_000], 0, 0.5)).unwrap();
+        chunks.send(chunk(tone(8_000), 8_000, 1.5)).unwrap();
         std::thread::sleep(Duration::from_millis(100));
         control.send(Control::Stop).unwrap();
         t.join().unwrap();
@@ -482,6 +582,36 @@ mod tests {
             })
             .collect();
         assert_eq!(onsets, vec![1.0]);
+    }
+
+    /// The stream's start comes from its callbacks' arrivals, not from when it was opened:
+    /// four callbacks of 2,000 zeros arriving at 2.125, 2.45 (0.2 s late), 2.375 and 2.5 s
+    /// put the first sample at 2.0 s, so the tone after 0.5 s of silence starts at 2.5 s.
+    #[test]
+    fn the_start_is_the_earliest_arrival_bound() {
+        let Harness {
+            chunks,
+            control,
+            failures: _failures,
+            events,
+            thread: t,
+        } = start(Duration::from_secs(60));
+        for at in [2.125, 2.45, 2.375, 2.5] {
+            chunks.send(chunk(vec![0.0; 2_000], 0, at)).unwrap();
+        }
+        chunks.send(chunk(tone(6_400), 0, 2.9)).unwrap();
+        chunks.send(chunk(vec![0.0; 8_000], 0, 3.4)).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+        control.send(Control::Stop).unwrap();
+        t.join().unwrap();
+        let onsets: Vec<f64> = events
+            .try_iter()
+            .filter_map(|e| match e {
+                CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => Some(onset),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(onsets, vec![2.5]);
     }
 
     /// A device that goes quiet without an error (unplugged on some systems) is reported lost.
