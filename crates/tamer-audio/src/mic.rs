@@ -513,6 +513,24 @@ mod tests {
         }
     }
 
+    /// The speech onsets the capture loop reports for these callbacks, then a stop.
+    fn onsets_of(sent: Vec<Chunk>) -> Vec<f64> {
+        let h = start(Duration::from_secs(60));
+        for c in sent {
+            h.chunks.send(c).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        h.control.send(Control::Stop).unwrap();
+        h.thread.join().unwrap();
+        h.events
+            .try_iter()
+            .filter_map(|e| match e {
+                CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => Some(onset),
+                _ => None,
+            })
+            .collect()
+    }
+
     fn tone(n: usize) -> Vec<f32> {
         (0..n)
             .map(|i| 0.3 * (2.0 * std::f32::consts::PI * 300.0 * i as f32 / 16_000.0).sin())
@@ -562,25 +580,10 @@ mod tests {
     /// right: 0.5 s sent, 0.5 s dropped, then the tone: its onset is at 1.0 s, not 0.5 s.
     #[test]
     fn dropped_samples_keep_the_clock() {
-        let Harness {
-            chunks,
-            control,
-            failures: _failures,
-            events,
-            thread: t,
-        } = start(Duration::from_secs(60));
-        chunks.send(chunk(vec![0.0; 8_000], 0, 0.5)).unwrap();
-        chunks.send(chunk(tone(8_000), 8_000, 1.5)).unwrap();
-        std::thread::sleep(Duration::from_millis(100));
-        control.send(Control::Stop).unwrap();
-        t.join().unwrap();
-        let onsets: Vec<f64> = events
-            .try_iter()
-            .filter_map(|e| match e {
-                CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => Some(onset),
-                _ => None,
-            })
-            .collect();
+        let onsets = onsets_of(vec![
+            chunk(vec![0.0; 8_000], 0, 0.5),
+            chunk(tone(8_000), 8_000, 1.5),
+        ]);
         assert_eq!(onsets, vec![1.0]);
     }
 
@@ -589,29 +592,13 @@ mod tests {
     /// put the first sample at 2.0 s, so the tone after 0.5 s of silence starts at 2.5 s.
     #[test]
     fn the_start_is_the_earliest_arrival_bound() {
-        let Harness {
-            chunks,
-            control,
-            failures: _failures,
-            events,
-            thread: t,
-        } = start(Duration::from_secs(60));
-        for at in [2.125, 2.45, 2.375, 2.5] {
-            chunks.send(chunk(vec![0.0; 2_000], 0, at)).unwrap();
-        }
-        chunks.send(chunk(tone(6_400), 0, 2.9)).unwrap();
-        chunks.send(chunk(vec![0.0; 8_000], 0, 3.4)).unwrap();
-        std::thread::sleep(Duration::from_millis(100));
-        control.send(Control::Stop).unwrap();
-        t.join().unwrap();
-        let onsets: Vec<f64> = events
-            .try_iter()
-            .filter_map(|e| match e {
-                CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => Some(onset),
-                _ => None,
-            })
+        let mut sent: Vec<Chunk> = [2.125, 2.45, 2.375, 2.5]
+            .into_iter()
+            .map(|at| chunk(vec![0.0; 2_000], 0, at))
             .collect();
-        assert_eq!(onsets, vec![2.5]);
+        sent.push(chunk(tone(6_400), 0, 2.9));
+        sent.push(chunk(vec![0.0; 8_000], 0, 3.4));
+        assert_eq!(onsets_of(sent), vec![2.5]);
     }
 
     /// A device that goes quiet without an error (unplugged on some systems) is reported lost.

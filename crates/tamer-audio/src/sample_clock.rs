@@ -173,17 +173,25 @@ mod tests {
         assert_eq!((padded, dropped), (0, 0));
     }
 
+    /// A minute from a device whose clock runs at `speed` times the caller's: the frames
+    /// padded, the frames dropped, and how far the count then is from the caller's clock (s).
+    fn a_minute_at(speed: f64) -> (usize, usize, f64) {
+        let mut clock = SampleClock::new(RATE, 0.0);
+        let n = 60 * RATE as usize / PERIOD;
+        let (padded, dropped) = run(&mut clock, n, |i| arrival(0.0, i, 0.0, speed));
+        let moved = (padded as f64 - dropped as f64) / f64::from(RATE);
+        let off = 60.0 * (1.0 / speed - 1.0) - moved;
+        (padded, dropped, off.abs())
+    }
+
     /// A device 0.1% slow delivers 60 s of frames in 60.06 s: the count pads silence for the
     /// gap (about 2,880 frames), so it ends within the tolerance of the caller's clock.
     #[test]
     fn a_slow_device_is_padded() {
-        let mut clock = SampleClock::new(RATE, 0.0);
-        let n = 60 * RATE as usize / PERIOD;
-        let (padded, dropped) = run(&mut clock, n, |i| arrival(0.0, i, 0.0, 0.999));
+        let (padded, dropped, off) = a_minute_at(0.999);
         assert_eq!(dropped, 0);
-        let behind = 60.0 * (1.0 / 0.999 - 1.0) - padded as f64 / f64::from(RATE);
         assert!(
-            (0.0..=DRIFT_TOLERANCE_S + 0.011).contains(&behind),
+            padded > 0 && off <= DRIFT_TOLERANCE_S + 0.011,
             "padded {padded}"
         );
     }
@@ -191,13 +199,10 @@ mod tests {
     /// A device 0.1% fast: the count drops frames instead.
     #[test]
     fn a_fast_device_loses_frames() {
-        let mut clock = SampleClock::new(RATE, 0.0);
-        let n = 60 * RATE as usize / PERIOD;
-        let (padded, dropped) = run(&mut clock, n, |i| arrival(0.0, i, 0.0, 1.001));
+        let (padded, dropped, off) = a_minute_at(1.001);
         assert_eq!(padded, 0);
-        let ahead = 60.0 * (1.0 - 1.0 / 1.001) - dropped as f64 / f64::from(RATE);
         assert!(
-            (0.0..=DRIFT_TOLERANCE_S + 0.011).contains(&ahead),
+            dropped > 0 && off <= DRIFT_TOLERANCE_S + 0.011,
             "dropped {dropped}"
         );
     }
