@@ -339,9 +339,7 @@ fn run_capture(
             let _ = ch.events.send(e);
         }
     };
-    if let Stage::Running { pipeline, .. } = &mut stage {
-        pipeline.finish(&mut out);
-    }
+    stage.finish(stream.sample_rate, channels, &mut out);
     if let Some(reason) = lost {
         out.push(CaptureEvent::DeviceLost(AudioError::DeviceLost {
             device: stream.device,
@@ -375,30 +373,54 @@ impl<F: FnOnce(f64) -> CapturePipeline> Stage<F> {
             Self::Running { pipeline, clock } => {
                 push_on_count(pipeline, clock, &chunk, channels, out);
             }
-            Self::Anchoring {
-                anchor,
-                held,
-                presses,
-                new_pipeline,
-            } => {
+            Self::Anchoring { anchor, held, .. } => {
                 let frames = chunk.samples.len() / channels;
                 let lost = chunk.dropped_before / channels;
                 let start = anchor.observe(lost, frames, chunk.arrived_at);
                 held.push(chunk);
-                let Some(start) = start else { return };
-                let mut pipeline = new_pipeline.take().expect("built once")(start);
-                let mut clock = SampleClock::new(rate, start);
-                for chunk in held.drain(..) {
-                    push_on_count(&mut pipeline, &mut clock, &chunk, channels, out);
+                if let Some(start) = start {
+                    self.run_from(start, rate, channels, out);
                 }
-                for control in presses.drain(..) {
-                    press_or_release(&mut pipeline, control, out);
-                }
-                *self = Self::Running {
-                    pipeline: Box::new(pipeline),
-                    clock,
-                };
             }
+        }
+    }
+
+    /// Builds the pipeline at `start` and passes it what was held.
+    fn run_from(&mut self, start: f64, rate: u32, channels: usize, out: &mut Vec<CaptureEvent>) {
+        let Self::Anchoring {
+            held,
+            presses,
+            new_pipeline,
+            ..
+        } = self
+        else {
+            return;
+        };
+        let mut pipeline = new_pipeline.take().expect("built once")(start);
+        let mut clock = SampleClock::new(rate, start);
+        for chunk in held.drain(..) {
+            push_on_count(&mut pipeline, &mut clock, &chunk, channels, out);
+        }
+        for control in presses.drain(..) {
+            press_or_release(&mut pipeline, control, out);
+        }
+        *self = Self::Running {
+            pipeline: Box::new(pipeline),
+            clock,
+        };
+    }
+
+    /// Ends the stream. One that stopped within the anchor's window is placed by the
+    /// bounds its callbacks gave, so that nothing it heard is lost.
+    fn finish(&mut self, rate: u32, channels: usize, out: &mut Vec<CaptureEvent>) {
+        if let Self::Anchoring { anchor, held, .. } = self
+            && let Some(start) = anchor.earliest()
+            && !held.is_empty()
+        {
+            self.run_from(start, rate, channels, out);
+        }
+        if let Self::Running { pipeline, .. } = self {
+            pipeline.finish(out);
         }
     }
 
@@ -599,6 +621,18 @@ mod tests {
         sent.push(chunk(tone(6_400), 0, 2.9));
         sent.push(chunk(vec![0.0; 8_000], 0, 3.4));
         assert_eq!(onsets_of(sent), vec![2.5]);
+    }
+
+    /// A stream stopped before its start is settled still delivers what it heard: 0.1 s of
+    /// silence and 0.3 s of tone, arriving at 1.1 and 1.4 s, give an utterance at 1.1 s.
+    #[test]
+    fn a_stream_shorter_than_the_anchor_window_keeps_its_speech() {
+        let onsets = onsets_of(vec![
+            chunk(vec![0.0; 1_600], 0, 1.1),
+            chunk(tone(4_800), 0, 1.4),
+        ]);
+        assert_eq!(onsets.len(), 1, "{onsets:?}");
+        assert!((onsets[0] - 1.1).abs() < 1e-9, "{onsets:?}");
     }
 
     /// A device that goes quiet without an error (unplugged on some systems) is reported lost.

@@ -42,6 +42,11 @@ impl Anchor {
         }
     }
 
+    /// The start the callbacks seen so far allow (`None` before the first).
+    pub(crate) fn earliest(&self) -> Option<f64> {
+        self.earliest.is_finite().then_some(self.earliest)
+    }
+
     /// Counts one callback (`lost` frames that never reached the capture thread, then `frames`
     /// delivered, arriving at `arrived_at`); the stream's start once the window is full.
     pub(crate) fn observe(&mut self, lost: usize, frames: usize, arrived_at: f64) -> Option<f64> {
