@@ -9,9 +9,8 @@
 //!
 //! Times are on the caller's clock: each callback reads `clock()` as it arrives, and
 //! [`SampleClock`](crate::sample_clock) places the samples from those arrival times (the
-//! earliest bound over the stream's first half second, then a check every ten seconds for a
-//! device that drifts). The capture thread holds the first half second until the start is
-//! known. A device that fails, or delivers nothing for [`SILENT_DEVICE_TIMEOUT`], ends the
+//! earliest bound over the stream's first moments, then a regular check for a device that
+//! drifts). The capture thread holds those first moments' audio until the start is known. A device that fails, or delivers nothing for [`SILENT_DEVICE_TIMEOUT`], ends the
 //! session with [`CaptureEvent::DeviceLost`] after any utterance in progress.
 
 use std::sync::Arc;

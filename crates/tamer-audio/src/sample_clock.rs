@@ -9,9 +9,9 @@
 //! of every [`DRIFT_WINDOW_S`]: a sound card whose crystal runs slow or fast, or a sound server
 //! that skips samples, moves the count by silence or by dropped samples.
 //!
-//! Two easier readings are wrong through PulseAudio's ALSA plugin, as measured with the virtual
-//! microphone: the clock read when the stream is built is early by the 0.4-1.3 s the server
-//! takes to deliver the first samples, and cpal's callback-to-capture gap reports 0.4-0.6 s of
+//! Two easier readings are wrong through PulseAudio's ALSA plugin (RESULTS.md, "The live
+//! path", has the measurements): the clock read when the stream is built is early by the time
+//! the server takes to deliver the first samples, and cpal's callback-to-capture gap reports
 //! buffering in the stream's first second that the callbacks' own pace shows is not there.
 
 /// How much audio the stream's start is judged over: enough callbacks that one arrives on time.
