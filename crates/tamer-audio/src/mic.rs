@@ -10,8 +10,9 @@
 //! Times are on the caller's clock: each callback reads `clock()` as it arrives, and
 //! [`SampleClock`](crate::sample_clock) places the samples from those arrival times (the
 //! earliest bound over the stream's first moments, then a regular check for a device that
-//! drifts). The capture thread holds those first moments' audio until the start is known. A device that fails, or delivers nothing for [`SILENT_DEVICE_TIMEOUT`], ends the
-//! session with [`CaptureEvent::DeviceLost`] after any utterance in progress.
+//! drifts). The capture thread holds those first moments' audio until the start is known.
+//! A device that fails, or delivers nothing for [`SILENT_DEVICE_TIMEOUT`], ends the session
+//! with [`CaptureEvent::DeviceLost`] after any utterance in progress.
 
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -84,6 +85,16 @@ struct Chunk {
     dropped_before: usize,
     /// When the callback that delivered them ran, on the caller's clock.
     arrived_at: f64,
+}
+
+impl Chunk {
+    /// The frames lost before it and the frames it delivers, with `channels` samples a frame.
+    fn frames(&self, channels: usize) -> (usize, usize) {
+        (
+            self.dropped_before / channels,
+            self.samples.len() / channels,
+        )
+    }
 }
 
 /// A running capture session; dropping it stops the device.
@@ -373,8 +384,7 @@ impl<F: FnOnce(f64) -> CapturePipeline> Stage<F> {
                 push_on_count(pipeline, clock, &chunk, channels, out);
             }
             Self::Anchoring { anchor, held, .. } => {
-                let frames = chunk.samples.len() / channels;
-                let lost = chunk.dropped_before / channels;
+                let (lost, frames) = chunk.frames(channels);
                 let start = anchor.observe(lost, frames, chunk.arrived_at);
                 held.push(chunk);
                 if let Some(start) = start {
@@ -441,8 +451,8 @@ fn push_on_count(
     channels: usize,
     out: &mut Vec<CaptureEvent>,
 ) {
-    let frames = chunk.samples.len() / channels;
-    match clock.align(chunk.dropped_before / channels, frames, chunk.arrived_at) {
+    let (lost, frames) = chunk.frames(channels);
+    match clock.align(lost, frames, chunk.arrived_at) {
         Alignment::Pad(0) => pipeline.push(&chunk.samples, out),
         Alignment::Pad(silence) => {
             pipeline.push(&vec![0.0; silence * channels], out);
