@@ -138,16 +138,6 @@ pub struct CreditConfig {
     /// also means "the others were worse", and a sparse verdict orders all the actions at
     /// its state instead of one. 0 (the default, the paper's) trains only the move taken.
     pub contrast: f64,
-    /// Also credit a verdict to the earlier states of its episode, up to this many seconds
-    /// before its window, at which the agent took the judged move (that of the window's
-    /// heaviest pair). The car's pushes last for many steps and a move called good a
-    /// moment ago was most likely good there too, so a sparse verdict labels a stretch of
-    /// the same behaviour instead of one step, where a wider window would also label the
-    /// other moves made in it. 0 (the default, the paper's) credits the window only.
-    pub same_action_seconds: f64,
-    /// Weight of each state credited by `same_action_seconds`, as a share of the mean
-    /// weight of the window's own pairs.
-    pub same_action_weight: f64,
 }
 
 impl CreditConfig {
@@ -311,8 +301,6 @@ impl Default for CreditConfig {
             fit_to_teacher: false,
             fit_width: 0.25,
             contrast: 0.0,
-            same_action_seconds: 0.0,
-            same_action_weight: 1.0,
         }
     }
 }
@@ -503,8 +491,6 @@ impl LearnerConfig {
 
         positive("credit.fit_width", c.fit_width)?;
         unit_interval("credit.contrast", c.contrast)?;
-        non_negative("credit.same_action_seconds", c.same_action_seconds)?;
-        non_negative("credit.same_action_weight", c.same_action_weight)?;
 
         let r = &self.replay;
         if r.replay_every == 0 {

@@ -305,8 +305,7 @@ impl Learner {
         if !(-2.0..=2.0).contains(&event.value) {
             return Err(LearnerError::FeedbackOutOfRange { value: event.value });
         }
-        let mut credited = self.credited(event.time);
-        credited.extend(self.same_action_states(&credited));
+        let credited = self.credited(event.time);
         let report = self.report(credited.len(), None);
         if credited.is_empty() {
             return Ok(report);
@@ -376,33 +375,6 @@ impl Learner {
     /// the configured window over the pairs of the episode on screen at `time`.
     fn credited(&self, time: f64) -> Vec<(Experience, f64)> {
         self.credited_in(time, None)
-    }
-
-    /// The states `credit.same_action_seconds` adds to a verdict's window `credited`: those
-    /// of its episode shown in the seconds before the window at which the agent took the
-    /// window's heaviest move, each weighted `credit.same_action_weight` times the window's
-    /// mean weight.
-    fn same_action_states(&self, credited: &[(Experience, f64)]) -> Vec<(Experience, f64)> {
-        let c = &self.config.credit;
-        let Some(first) = credited.iter().map(|(e, _)| e.time).reduce(f64::min) else {
-            return Vec::new();
-        };
-        if c.same_action_seconds <= 0.0 {
-            return Vec::new();
-        }
-        let (judged, _) = credited
-            .iter()
-            .fold(credited[0], |best, &p| if p.1 > best.1 { p } else { best });
-        let mean = credited.iter().map(|(_, w)| w).sum::<f64>() / credited.len() as f64;
-        let weight = mean * c.same_action_weight;
-        self.history
-            .iter()
-            .rev()
-            .skip_while(|e| e.time >= first)
-            .take_while(|e| e.episode == judged.episode && e.time >= first - c.same_action_seconds)
-            .filter(|e| e.action == judged.action)
-            .map(|&e| (e, weight))
-            .collect()
     }
 
     /// [`Learner::credited`], or with `span` `(min_delay, max_delay)`: uniform over the
@@ -1008,47 +980,6 @@ mod tests {
             .collect();
         assert_eq!(ran.iter().filter(|r| **r).count(), 2);
         assert!(ran[9] && ran[19]);
-    }
-
-    #[test]
-    fn same_action_credit_adds_the_earlier_states_of_the_judged_move_only() {
-        // Steps 0.1 s apart: action 0 at t < 1.1, then 1, 0, 1, ... The time window [1.50,
-        // 1.56] holds only the step at 1.5 (action 1). With 0.6 s of same-action credit the
-        // steps at 0.9..1.4 whose action is 1 (1.1, 1.3) join at a third of its weight.
-        let mut config = LearnerConfig::nlp();
-        config.noise.artificial_states = 0;
-        config.target.enabled = false;
-        config.credit.window = CreditWindow::Time;
-        (config.credit.min_delay, config.credit.max_delay) = (0.02, 0.08);
-        config.credit.same_action_seconds = 0.6;
-        config.credit.same_action_weight = 1.0 / 3.0;
-        let mut learner = tiny(config);
-        for i in 0..20 {
-            let action = if i < 10 { 0 } else { (i - 10) % 2 };
-            learner
-                .record_step(&[0.25], action, i as f64 * 0.1)
-                .unwrap();
-        }
-        let window = learner.credited(1.58);
-        assert_eq!(window.len(), 1);
-        assert!((window[0].0.time - 1.5).abs() < 1e-9 && window[0].0.action == 1);
-        let extra = learner.same_action_states(&window);
-        let times: Vec<f64> = extra.iter().map(|(e, _)| (e.time * 10.0).round()).collect();
-        assert_eq!(times, [13.0, 11.0]);
-        for (e, w) in &extra {
-            assert_eq!(e.action, 1);
-            assert!((w - window[0].1 / 3.0).abs() < 1e-12, "{w}");
-        }
-        let report = learner
-            .give_feedback(FeedbackEvent {
-                value: 1.0,
-                time: 1.58,
-            })
-            .unwrap();
-        assert_eq!(report.credited_pairs, 3);
-        // Off (the default), the window alone.
-        learner.config.credit.same_action_seconds = 0.0;
-        assert!(learner.same_action_states(&window).is_empty());
     }
 
     #[test]
