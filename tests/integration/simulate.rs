@@ -182,11 +182,11 @@ fn the_shipped_dense_keys_learner_is_the_printed_preset_with_31_replayed_and_tra
         .expect("tamer-lab runs");
     assert!(out.status.success());
     let mut preset: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    // The MountainCar deep-tamer preset: no artificial states, no target network, 10%
-    // random training moves, the weight average at 0.03, lone feedback updates.
+    // The MountainCar deep-tamer preset: no artificial states, no target network, greedy
+    // training moves, the weight average at 0.03, lone feedback updates.
     assert_eq!(preset["noise"]["artificial_states"], 0);
     assert_eq!(preset["target"]["enabled"], false);
-    assert_eq!(preset["exploration_epsilon"], 0.1);
+    assert_eq!(preset["exploration_epsilon"], 0.0);
     assert_eq!(preset["evaluation_average_tau"], 0.03);
     assert_eq!(preset["replay"]["replayed_with_feedback"], 0);
 

@@ -385,9 +385,10 @@ impl LearnerConfig {
     /// (`evaluation_average_tau` 0.03, about the last 30 updates): H swings from episode to
     /// episode as feedback lands, and the policy left by the last update was a lottery.
     ///
-    /// MountainCar otherwise keeps the paper's settings, with 10% random moves in training
-    /// (fewer seeds stuck at -200) and `credit.contrast` 1: each verdict also trains the two
-    /// pushes not taken the other way, so a sparse verdict orders all three. The arm keeps
+    /// MountainCar otherwise keeps the paper's settings, greedy training moves included,
+    /// with `credit.contrast` 1: each verdict also trains the two pushes not taken the other
+    /// way, so a sparse verdict orders all three. (Random training moves once kept seeds off
+    /// the -200 plateau; with contrast they cost the teacher's keys and buy speech nothing.) The arm keeps
     /// contrast 0: several of its seven moves are often about as good as each other, and
     /// "the others were worse" is then wrong. The arm's moves change from one step to the next, where
     /// the car's pushes last for many, so the paper's ten-pair window credits each verdict
@@ -408,10 +409,7 @@ impl LearnerConfig {
         self.credit.fit_to_teacher = true;
         self.evaluation_average_tau = 0.03;
         match env {
-            EnvKind::MountainCar => {
-                self.exploration_epsilon = 0.1;
-                self.credit.contrast = 1.0;
-            }
+            EnvKind::MountainCar => self.credit.contrast = 1.0,
             EnvKind::Reach => {
                 self.credit = CreditConfig {
                     window: CreditWindow::Time,
@@ -669,8 +667,9 @@ fn unit_interval(field: &str, value: f64) -> Result<(), LearnerError> {
 #[serde(rename_all = "kebab-case")]
 pub enum LearnerPresets {
     /// The tuned study ([`Condition::learner_preset`]): credit fitted to the teacher's
-    /// measured delay, random moves in training, evaluation on H's weight average, and for
-    /// the arm the inputs and window it needs. Departs from the paper on purpose.
+    /// measured delay, evaluation on H's weight average, for MountainCar contrast, and for
+    /// the arm random training moves and the inputs and window it needs. Departs from the
+    /// paper on purpose.
     #[default]
     Tuned,
     /// The paper as written ([`Condition::paper_learner`]): uniform credit over the 10
@@ -827,12 +826,11 @@ mod tests {
         );
         let mut car = Condition::NlpPauses.learner_preset(mc);
         assert!(car.credit.fit_to_teacher);
-        assert_eq!(car.exploration_epsilon, 0.1);
+        assert_eq!(car.exploration_epsilon, 0.0);
         assert_eq!(car.evaluation_average_tau, 0.03);
         assert_eq!(car.credit.contrast, 1.0);
         car.credit.fit_to_teacher = false;
         car.credit.contrast = 0.0;
-        car.exploration_epsilon = 0.0;
         car.evaluation_average_tau = 0.0;
         assert_eq!(car, nlp);
     }

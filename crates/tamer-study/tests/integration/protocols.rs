@@ -106,12 +106,12 @@ fn a_partial_learner_is_merged_over_its_own_conditions_preset() {
     let p = Protocol::from_json(&v.to_string(), &protocols_dir().join("edited.json")).unwrap();
     let mut want = Condition::DeepTamer.learner_preset(p.domain.kind());
     want.network.learning_rate = 0.001;
-    // Still a Deep TAMER learner: no artificial states, no target network, the tuned
-    // protocol's 10% random moves.
+    // Still the tuned Deep TAMER learner: no artificial states, no target network, the
+    // tuned protocol's contrast.
     assert_eq!(p.learner_for(Condition::DeepTamer), want);
     assert_eq!(want.noise.artificial_states, 0);
     assert!(!want.target.enabled);
-    assert_eq!(want.exploration_epsilon, 0.1);
+    assert_eq!(want.credit.contrast, 1.0);
 }
 
 #[test]
