@@ -175,36 +175,39 @@ fn an_expert_teaches_the_arm_to_reach_the_goal() {
 }
 
 #[test]
-fn the_shipped_dense_keys_learner_is_the_printed_preset_with_31_replayed_and_trains() {
-    let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
-        .args(["simulate", "--condition", "deep-tamer", "--print-learner"])
-        .output()
-        .expect("tamer-lab runs");
-    assert!(out.status.success());
-    let mut preset: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+fn a_printed_preset_edited_and_passed_back_with_learner_is_what_trains() {
+    let print = |extra: &[&str]| -> serde_json::Value {
+        let out = Command::new(env!("CARGO_BIN_EXE_tamer-lab"))
+            .args(["simulate", "--condition", "deep-tamer", "--print-learner"])
+            .args(extra)
+            .output()
+            .expect("tamer-lab runs");
+        assert!(out.status.success());
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let mut preset = print(&[]);
     // The MountainCar deep-tamer preset: no artificial states, no target network, greedy
-    // training moves, the weight average at 0.03, lone feedback updates.
+    // training moves, contrast, the weight average at 0.03, lone feedback updates.
     assert_eq!(preset["noise"]["artificial_states"], 0);
     assert_eq!(preset["target"]["enabled"], false);
     assert_eq!(preset["exploration_epsilon"], 0.0);
+    assert_eq!(preset["credit"]["contrast"], 1.0);
     assert_eq!(preset["evaluation_average_tau"], 0.03);
     assert_eq!(preset["replay"]["replayed_with_feedback"], 0);
 
-    // The shipped file differs from the preset in that one field, so it cannot drift.
-    let shipped = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/study_protocols/learners/mountain_car_dense_keys.json"
-    );
-    let file: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(shipped).unwrap()).unwrap();
+    // Edited and passed back, the file is the learner the run trains, field for field.
     preset["replay"]["replayed_with_feedback"] = 31.into();
-    assert_eq!(file, preset);
+    let dir = tempfile::tempdir().unwrap();
+    let edited = dir.path().join("learner.json");
+    std::fs::write(&edited, preset.to_string()).unwrap();
+    let edited = edited.to_str().unwrap();
+    assert_eq!(print(&["--learner", edited]), preset);
 
     let result = simulate(&[
         "--condition",
         "deep-tamer",
         "--learner",
-        shipped,
+        edited,
         "--seeds",
         "1",
         "--train-episodes",

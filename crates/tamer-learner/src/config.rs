@@ -170,11 +170,10 @@ pub struct ReplayConfig {
     ///
     /// Adam's step does not shrink with the batch, so a lone window moves the network as
     /// far as a whole minibatch, and a wrong-signed verdict flips the policy near its
-    /// state. With 31 the new window is one of 32, as in replay: that helps a teacher who
-    /// gives feedback often and accurately, and costs one whose sparse feedback needs the
-    /// agent to answer each verdict at once (RESULTS.md has the figures). The presets keep
-    /// 0; `study_protocols/learners/mountain_car_dense_keys.json` is the MountainCar
-    /// deep-tamer preset with 31.
+    /// state. With 31 the new window is one of 32, as in replay, which steadies the network
+    /// against a wrong verdict but slows its answer to each right one: a sparse teacher
+    /// needs the agent to answer each verdict at once. The presets keep 0 (RESULTS.md has
+    /// the figures).
     pub replayed_with_feedback: usize,
     /// A minibatch update from the buffer every this many environment steps (default 1:
     /// a person gives far fewer labels than the network can learn from, so every step
