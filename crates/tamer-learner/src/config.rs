@@ -387,8 +387,8 @@ impl LearnerConfig {
     /// MountainCar otherwise keeps the paper's settings, greedy training moves included,
     /// with `credit.contrast` 1: each verdict also trains the two pushes not taken the other
     /// way, so a sparse verdict orders all three. (Random training moves once kept seeds off
-    /// the -200 plateau; with contrast they cost the teacher's keys and buy speech nothing.) The arm keeps
-    /// contrast 0: several of its seven moves are often about as good as each other, and
+    /// the -200 plateau; with contrast they cost the teacher's keys and buy speech nothing.)
+    /// The arm keeps contrast 0: several of its seven moves are often about as good as each other, and
     /// "the others were worse" is then wrong. The arm's moves change from one step to the next, where
     /// the car's pushes last for many, so the paper's ten-pair window credits each verdict
     /// mostly to moves it was not about; with it not even a simulated teacher judging every
