@@ -391,8 +391,9 @@ impl LearnerConfig {
     /// The arm keeps contrast 0: several of its seven moves are often about as good as each
     /// other, and "the others were worse" is then wrong. The arm's moves change from one
     /// step to the next, where the car's pushes last for many, so the paper's ten-pair
-    /// window credits each verdict mostly to moves it was not about; with it not even a simulated teacher judging every
-    /// step at once trains the arm. For the arm, at its 4 steps/s pace:
+    /// window credits each verdict mostly to moves it was not about; with it not even a
+    /// simulated teacher judging every step at once trains the arm. For the arm, at its 4
+    /// steps/s pace:
     /// - credit uniform over the 0.25 s before the feedback (one step's display time) until
     ///   the delay is measured, so a prompt person's verdict lands mostly on the move it
     ///   judged;
