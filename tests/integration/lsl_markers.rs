@@ -176,7 +176,7 @@ fn a_headless_sessions_markers_reach_a_real_inlet_in_order_and_stamped_by_the_lo
         .collect();
     let expected_texts: Vec<&str> = expected.iter().map(|m| m.text.as_str()).collect();
     assert_eq!(texts, expected_texts);
-    // The demo's 294 key presses and 17 utterances, and both conditions' episodes, are there.
+    // The demo's 294 key presses and 18 utterances, and both conditions' episodes, are there.
     let count = |kind: &str| {
         received
             .iter()
@@ -187,7 +187,7 @@ fn a_headless_sessions_markers_reach_a_real_inlet_in_order_and_stamped_by_the_lo
             .count()
     };
     assert_eq!(count("key"), 294);
-    assert_eq!(count("speech_onset"), 17);
+    assert_eq!(count("speech_onset"), 18);
     assert_eq!(count("session_finished"), 1);
     assert!(count("episode_started") >= 2);
     for (marker, sent) in received.iter().zip(&expected) {

@@ -254,8 +254,8 @@ pub enum DecayCounts {
 ///
 /// Once epsilon has decayed, each verdict's k artificial states are pulled towards the
 /// target's old prediction with k times the weight of the verdict itself, which costs
-/// sparse spoken feedback in the ablation (RESULTS.md). The nlp presets keep it, as the
-/// paper did.
+/// sparse spoken feedback (RESULTS.md). The paper's nlp conditions use it; the tuned
+/// MountainCar presets do not ([`Condition::learner_preset`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TargetConfig {
@@ -722,17 +722,25 @@ impl Condition {
     }
 
     /// The tuned study's learner for teaching `env`: [`Condition::paper_learner`] with
-    /// what [`LearnerConfig::for_env`] adds for the task. `nlp-advice` on MountainCar also
-    /// drops the artificial states: they copy each advice label ("push left here, not the
-    /// others") onto noisy neighbours, across the line where the best action changes, and
-    /// without them the same advice solves more seeds (RESULTS.md, issue 21). It keeps
+    /// what [`LearnerConfig::for_env`] adds for the task.
+    ///
+    /// On MountainCar the spoken conditions keep the artificial states but drop the target
+    /// network: once epsilon has decayed it trains each verdict's artificial states towards
+    /// H's old prediction instead of the verdict, and a spoken teacher gives too few
+    /// verdicts to outweigh that (RESULTS.md, issue 20). `nlp-advice` there also drops the
+    /// artificial states: they copy each advice label ("push left here, not the others")
+    /// onto noisy neighbours, across the line where the best action changes, and without
+    /// them the same advice solves more seeds (RESULTS.md, issue 21). It keeps
     /// `credit.contrast` 0: with advice already ordering the actions, contrast bought nothing
     /// measurable there.
     pub fn learner_preset(self, env: EnvKind) -> LearnerConfig {
         let mut config = self.paper_learner().for_env(env);
-        if self == Condition::NlpAdvice && env == EnvKind::MountainCar {
-            config.noise.artificial_states = 0;
-            config.credit.contrast = 0.0;
+        if env == EnvKind::MountainCar {
+            config.target.enabled = false;
+            if self == Condition::NlpAdvice {
+                config.noise.artificial_states = 0;
+                config.credit.contrast = 0.0;
+            }
         }
         config
     }
@@ -829,8 +837,10 @@ mod tests {
         assert_eq!(car.exploration_epsilon, 0.0);
         assert_eq!(car.evaluation_average_tau, 0.03);
         assert_eq!(car.credit.contrast, 1.0);
+        assert!(!car.target.enabled);
         car.credit.fit_to_teacher = false;
         car.credit.contrast = 0.0;
+        car.target.enabled = true;
         car.evaluation_average_tau = 0.0;
         assert_eq!(car, nlp);
     }

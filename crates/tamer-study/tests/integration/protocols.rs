@@ -60,7 +60,11 @@ fn tuned_protocols_follow_section_iv_with_the_tuned_learners() {
             p.learner_for(Condition::DeepTamer).noise.artificial_states,
             0
         );
-        assert!(p.learner_for(Condition::NlpPauses).target.enabled);
+        // The tuned MountainCar presets train speech without the target network.
+        assert_eq!(
+            p.learner_for(Condition::NlpPauses).target.enabled,
+            env.id() == "reach"
+        );
     }
 }
 
