@@ -49,7 +49,8 @@ pub struct SimulateArgs {
     modality: String,
     /// Practice episodes before training when the learner's credit is fitted to the
     /// teacher (`credit.fit_to_teacher`, on in the presets): the teacher's reaction delay
-    /// is measured in them, on a throw-away learner (10: the paper's practice).
+    /// is measured in them, on a throw-away learner: the protocol's practice learner, or
+    /// without a protocol the deep-tamer practice preset (10: the paper's practice).
     #[arg(long, default_value_t = 10)]
     practice_episodes: u32,
     /// Training episodes per seed (0 evaluates the untrained learner; default 20, or the
@@ -470,12 +471,12 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         config.practice = Some(match &protocol {
             Some(p) => (
                 p.practice.condition,
-                p.learner_for(p.practice.condition),
+                p.practice_learner(),
                 p.practice.iterations,
             ),
             None => (
                 Condition::DeepTamer,
-                Condition::DeepTamer.learner_preset(env),
+                Condition::DeepTamer.practice_preset(env),
                 args.practice_episodes,
             ),
         });

@@ -745,6 +745,20 @@ impl Condition {
         config
     }
 
+    /// The tuned study's learner for practising with this condition on `env`: its
+    /// [`Condition::learner_preset`], with a tenth of the moves random on MountainCar.
+    /// Practice's learner is thrown away; practice is there to measure the teacher's
+    /// reaction delay. Random moves vary what the teacher judges, so the delay fitted to
+    /// the verdicts is steadier, and the learners trained after it solve more seeds
+    /// (RESULTS.md, issue 20). The arm's preset already makes half its moves at random.
+    pub fn practice_preset(self, env: EnvKind) -> LearnerConfig {
+        let mut config = self.learner_preset(env);
+        if env == EnvKind::MountainCar {
+            config.exploration_epsilon = 0.1;
+        }
+        config
+    }
+
     /// The paper's learner for this condition, the same on every task: the paper adds
     /// artificial states and the target network only in the NLP conditions, "to match the
     /// original Deep TAMER paper exactly as our baseline" (Section IV). `nlp-advice`, not in
@@ -765,6 +779,15 @@ impl Condition {
     pub fn learner_from(self, presets: LearnerPresets, env: EnvKind) -> LearnerConfig {
         match presets {
             LearnerPresets::Tuned => self.learner_preset(env),
+            LearnerPresets::Paper => self.paper_learner(),
+        }
+    }
+
+    /// The learner practice with this condition trains, from the given family of presets:
+    /// the paper's practice trains the condition's own learner.
+    pub fn practice_learner_from(self, presets: LearnerPresets, env: EnvKind) -> LearnerConfig {
+        match presets {
+            LearnerPresets::Tuned => self.practice_preset(env),
             LearnerPresets::Paper => self.paper_learner(),
         }
     }
@@ -843,6 +866,25 @@ mod tests {
         car.target.enabled = true;
         car.evaluation_average_tau = 0.0;
         assert_eq!(car, nlp);
+    }
+
+    #[test]
+    fn practice_moves_at_random_a_tenth_of_the_time_on_mountain_car_only() {
+        let mc = EnvKind::MountainCar;
+        let mut practice = Condition::DeepTamer.practice_preset(mc);
+        assert_eq!(practice.exploration_epsilon, 0.1);
+        practice.validate().unwrap();
+        practice.exploration_epsilon = 0.0;
+        assert_eq!(practice, Condition::DeepTamer.learner_preset(mc));
+        let arm = EnvKind::Reach;
+        assert_eq!(
+            Condition::DeepTamer.practice_preset(arm),
+            Condition::DeepTamer.learner_preset(arm)
+        );
+        assert_eq!(
+            Condition::Nlp.practice_learner_from(LearnerPresets::Paper, mc),
+            LearnerConfig::nlp()
+        );
     }
 
     #[test]

@@ -20,7 +20,9 @@
 //!                                       // | {"policy": "fixed", "order": ["nlp", ...]}
 //!   "practice": {"iterations": 10, "unit": "episodes", "condition": "deep-tamer"},
 //!                                       // also measures the reaction delay that the
-//!                                       // presets' credit (`fit_to_teacher`) centres on
+//!                                       // presets' credit (`fit_to_teacher`) centres on;
+//!                                       // "learner": optional, as a condition's, over the
+//!                                       // practice preset (random moves on MountainCar)
 //!   "training": {"episodes": 15, "minutes": 8.0},       // either or both; first reached ends
 //!   "evaluation": {"runs": 20},         // greedy episodes after each condition; mean return
 //!   "pauses": {"key_pause_seconds": 2.0},                // speech pauses: onset to scoring

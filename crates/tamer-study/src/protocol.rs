@@ -108,6 +108,12 @@ pub struct Practice {
     pub unit: PracticeUnit,
     /// Which condition's feedback channel and learner to practise with.
     pub condition: Condition,
+    /// The practice learner; absent means the condition's practice preset from the
+    /// protocol's `learner_presets` ([`Condition::practice_learner_from`]: the tuned one
+    /// makes random moves on MountainCar, to measure the reaction delay on varied
+    /// behaviour). A partial object is merged over that preset when the file is loaded.
+    #[serde(default)]
+    pub learner: Option<LearnerConfig>,
 }
 
 /// When a condition's training ends: after `episodes` episodes or `minutes` of training
@@ -280,7 +286,7 @@ impl Protocol {
             serde_json::from_str(text).map_err(|e| parse_error(String::new(), e.to_string()))?;
         protocol
             .merge_partial_learners(&raw)
-            .map_err(|(i, e)| parse_error(format!("conditions[{i}].learner"), e.to_string()))?;
+            .map_err(|(path, e)| parse_error(path, e.to_string()))?;
         protocol.validate()?;
         if let Some(key) = crate::sources::stale_source(&raw, &protocol.sources) {
             return Err(invalid(
@@ -293,21 +299,31 @@ impl Protocol {
         Ok(protocol)
     }
 
-    /// Replaces each condition's learner, which serde filled from the `nlp` defaults, by its
-    /// file section merged over the condition's own preset.
+    /// Replaces each condition's learner, and practice's, which serde filled from the `nlp`
+    /// defaults, by its file section merged over its own preset. The error carries the
+    /// section's path in the file.
     fn merge_partial_learners(
         &mut self,
         raw: &serde_json::Value,
-    ) -> Result<(), (usize, serde_json::Error)> {
+    ) -> Result<(), (String, serde_json::Error)> {
         let env = self.domain.kind();
-        for (i, spec) in self.conditions.iter_mut().enumerate() {
-            let Some(partial) = raw["conditions"][i].get("learner") else {
-                continue;
-            };
-            let preset = spec.condition.learner_from(self.learner_presets, env);
-            let mut merged = serde_json::to_value(preset).map_err(|e| (i, e))?;
+        let merged = |partial: &serde_json::Value, preset: LearnerConfig| {
+            let mut merged = serde_json::to_value(preset)?;
             merge_json(&mut merged, partial);
-            spec.learner = Some(serde_json::from_value(merged).map_err(|e| (i, e))?);
+            serde_json::from_value(merged)
+        };
+        for (i, spec) in self.conditions.iter_mut().enumerate() {
+            if let Some(partial) = raw["conditions"][i].get("learner") {
+                let preset = spec.condition.learner_from(self.learner_presets, env);
+                spec.learner = Some(
+                    merged(partial, preset).map_err(|e| (format!("conditions[{i}].learner"), e))?,
+                );
+            }
+        }
+        if let Some(partial) = raw["practice"].get("learner") {
+            let preset = (self.practice.condition).practice_learner_from(self.learner_presets, env);
+            self.practice.learner =
+                Some(merged(partial, preset).map_err(|e| ("practice.learner".to_owned(), e))?);
         }
         Ok(())
     }
@@ -365,6 +381,15 @@ impl Protocol {
         self.condition(condition)
             .and_then(|s| s.learner.clone())
             .unwrap_or_else(|| condition.learner_from(self.learner_presets, self.domain.kind()))
+    }
+
+    /// The throw-away learner of the practice block: the practice section's learner, or
+    /// the practice condition's practice preset from `learner_presets`.
+    pub fn practice_learner(&self) -> LearnerConfig {
+        self.practice.learner.clone().unwrap_or_else(|| {
+            (self.practice.condition)
+                .practice_learner_from(self.learner_presets, self.domain.kind())
+        })
     }
 
     /// Checks every value; the error names the first bad field and what is allowed.
@@ -425,6 +450,12 @@ impl Protocol {
                     reason,
                 ));
             }
+        }
+        if let Some(learner) = &self.practice.learner
+            && let Err(tamer_learner::LearnerError::InvalidConfig { field, reason }) =
+                learner.validate()
+        {
+            return Err(invalid(self, format!("practice.learner.{field}"), reason));
         }
         self.order.validate(self)?;
         if self.training.episodes.is_none() && self.training.minutes.is_none() {

@@ -9,6 +9,7 @@ use std::collections::BTreeMap;
 use std::time::SystemTime;
 
 use serde::{Deserialize, Serialize};
+use tamer_learner::LearnerConfig;
 use tamer_models::ModelsDir;
 use tamer_models::manifest::Manifest;
 
@@ -66,8 +67,9 @@ pub struct Provenance {
     pub build: Build,
     /// When it was recorded, ISO 8601 (RFC 3339) in UTC.
     pub started_at: String,
-    /// Condition id -> the learner configuration it trains (the protocol's section, or the
-    /// condition's preset), so a preset changed by a later release is still known.
+    /// Condition id, and `practice` when there is practice -> the learner configuration it
+    /// trains (the protocol's section, or the preset), so a preset changed by a later
+    /// release is still known.
     pub learner: BTreeMap<String, serde_json::Value>,
     /// Installed model file (relative to the models folder) -> its sha256 from the
     /// manifest; empty when no models are installed.
@@ -89,14 +91,20 @@ impl Provenance {
         models: Option<&ModelsDir>,
         audio: Option<AudioSource>,
     ) -> Self {
+        let to_value = |config: LearnerConfig| {
+            serde_json::to_value(&config).unwrap_or(serde_json::Value::Null)
+        };
         let learner = protocol
             .conditions
             .iter()
             .map(|spec| {
                 let config = protocol.learner_for(spec.condition);
-                let value = serde_json::to_value(&config).unwrap_or(serde_json::Value::Null);
-                (spec.condition.id().to_owned(), value)
+                (spec.condition.id().to_owned(), to_value(config))
             })
+            .chain(
+                (protocol.practice.iterations > 0)
+                    .then(|| ("practice".to_owned(), to_value(protocol.practice_learner()))),
+            )
             .collect();
         let models = models
             .and_then(|dir| Manifest::read(dir).ok())

@@ -773,7 +773,10 @@ impl Session {
             },
         )?;
         if let Stage::Training(block) = stage {
-            let mut learner = self.protocol.learner_for(block.condition());
+            let mut learner = match block {
+                Block::Practice(_) => self.protocol.practice_learner(),
+                Block::Condition(c) => self.protocol.learner_for(c),
+            };
             if let (Block::Condition(_), true, Some(delay)) =
                 (block, learner.credit.fit_to_teacher, self.reaction_delay)
             {

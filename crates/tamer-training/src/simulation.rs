@@ -80,7 +80,8 @@ pub struct SimulationConfig {
 
 impl SimulationConfig {
     /// `condition`'s preset learner on `env`, taught by `person` at the shipped protocols'
-    /// pace, keys and pauses, with their 10 practice episodes on the deep-tamer preset, 20
+    /// pace, keys and pauses, with their 10 practice episodes on the deep-tamer practice
+    /// preset ([`Condition::practice_preset`]), 20
     /// training episodes and 100 evaluation episodes.
     pub fn preset(env: EnvKind, condition: Condition, person: PersonModel) -> Self {
         Self {
@@ -97,7 +98,7 @@ impl SimulationConfig {
             protocol_seed: 0,
             practice: Some((
                 Condition::DeepTamer,
-                Condition::DeepTamer.learner_preset(env),
+                Condition::DeepTamer.practice_preset(env),
                 10,
             )),
             train: Budget {

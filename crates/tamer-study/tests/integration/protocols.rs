@@ -1,7 +1,7 @@
 //! The shipped protocols load, orders are balanced and reproducible, broken files name the field.
 use std::path::{Path, PathBuf};
-use tamer_learner::{Condition, LearnerPresets};
-use tamer_study::{OrderPolicy, Protocol, StudyError, load_protocol_dir};
+use tamer_learner::{Condition, LearnerConfig, LearnerPresets};
+use tamer_study::{Build, OrderPolicy, Protocol, Provenance, StudyError, load_protocol_dir};
 
 fn protocols_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../study_protocols")
@@ -65,6 +65,19 @@ fn tuned_protocols_follow_section_iv_with_the_tuned_learners() {
             p.learner_for(Condition::NlpPauses).target.enabled,
             env.id() == "reach"
         );
+        // Practice on MountainCar makes a tenth of its moves at random; the arm's
+        // preset already makes half.
+        let practice = p.practice_learner();
+        let want = if env.id() == "reach" { 0.5 } else { 0.1 };
+        assert_eq!(practice.exploration_epsilon, want, "{file}");
+        assert_eq!(practice.credit, p.learner_for(Condition::DeepTamer).credit);
+        // The session's provenance records it beside the conditions' learners.
+        let provenance = Provenance::collect(Build::library(), &p, None, None);
+        assert_eq!(provenance.learner.len(), 5, "{file}");
+        assert_eq!(
+            provenance.learner["practice"]["exploration_epsilon"], want,
+            "{file}"
+        );
     }
 }
 
@@ -89,6 +102,7 @@ fn paper_protocols_are_the_paper_as_written_and_cite_every_setting() {
         }
         assert!(matches!(p.order, OrderPolicy::SeededRandom { .. }));
         assert_eq!(p.practice.iterations, 10);
+        assert_eq!(p.practice_learner(), LearnerConfig::deep_tamer());
         assert_eq!(p.evaluation.runs, 20);
         assert_eq!(p.questionnaires.post_condition, ["sus", "nasa_tlx"]);
         assert_eq!(p.uncited_settings(), Vec::<String>::new(), "{}", p.id);
@@ -116,6 +130,28 @@ fn a_partial_learner_is_merged_over_its_own_conditions_preset() {
     assert_eq!(want.noise.artificial_states, 0);
     assert!(!want.target.enabled);
     assert_eq!(want.credit.contrast, 1.0);
+}
+
+#[test]
+fn a_partial_practice_learner_is_merged_over_the_practice_preset() {
+    let text = std::fs::read_to_string(protocols_dir().join("mountain_car.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["practice"]["learner"] = serde_json::json!({"exploration_epsilon": 0.25});
+    let p = Protocol::from_json(&v.to_string(), &protocols_dir().join("edited.json")).unwrap();
+    let mut want = Condition::DeepTamer.practice_preset(p.domain.kind());
+    want.exploration_epsilon = 0.25;
+    assert_eq!(p.practice_learner(), want);
+    // The conditions' learners are not touched.
+    assert_eq!(p.learner_for(Condition::DeepTamer).exploration_epsilon, 0.0);
+    let (err, _) = broken(|v| {
+        v["practice"]["learner"] = serde_json::json!({"exploration_epsilon": 2.0});
+    });
+    match err {
+        StudyError::InvalidProtocol { field, .. } => {
+            assert_eq!(field, "practice.learner.exploration_epsilon")
+        }
+        other => panic!("{other}"),
+    }
 }
 
 #[test]

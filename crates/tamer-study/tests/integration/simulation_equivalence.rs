@@ -129,7 +129,7 @@ fn simulated_trace(env: EnvKind, condition: Condition) -> (Vec<TraceEvent>, Vec<
     config.protocol_seed = p.seed;
     config.practice = Some((
         p.practice.condition,
-        p.learner_for(p.practice.condition),
+        p.practice_learner(),
         PRACTICE_EPISODES,
     ));
     config.train = tamer_training::Budget {
