@@ -176,7 +176,11 @@ fn a_headless_sessions_markers_reach_a_real_inlet_in_order_and_stamped_by_the_lo
         .collect();
     let expected_texts: Vec<&str> = expected.iter().map(|m| m.text.as_str()).collect();
     assert_eq!(texts, expected_texts);
-    // The demo's 294 key presses and 18 utterances, and both conditions' episodes, are there.
+    // The demo's key presses and utterances, and both conditions' episodes, are there. How
+    // many depends on what the agent did, and so on every transcript and score: the same
+    // session heard 18 utterances on one build machine and 17 on another (whisper.cpp
+    // picks its kernels by CPU), so the test asks for floors well below the 295 presses
+    // and 17 utterances of the machine it was last measured on.
     let count = |kind: &str| {
         received
             .iter()
@@ -186,8 +190,12 @@ fn a_headless_sessions_markers_reach_a_real_inlet_in_order_and_stamped_by_the_lo
             })
             .count()
     };
-    assert_eq!(count("key"), 294);
-    assert_eq!(count("speech_onset"), 18);
+    assert!(count("key") >= 250, "{} key presses", count("key"));
+    assert!(
+        count("speech_onset") >= 12,
+        "{} utterances",
+        count("speech_onset")
+    );
     assert_eq!(count("session_finished"), 1);
     assert!(count("episode_started") >= 2);
     for (marker, sent) in received.iter().zip(&expected) {
