@@ -749,8 +749,8 @@ impl Condition {
     /// [`Condition::learner_preset`], with a tenth of the moves random on MountainCar.
     /// Practice's learner is thrown away; practice is there to measure the teacher's
     /// reaction delay. Random moves vary what the teacher judges, so the delay fitted to
-    /// the verdicts is steadier, and the learners trained after it solve more seeds
-    /// (RESULTS.md, issue 20). The arm's preset already makes half its moves at random.
+    /// the verdicts is steadier (RESULTS.md, issue 20, "Random moves in practice only").
+    /// The arm's preset already makes half its moves at random.
     pub fn practice_preset(self, env: EnvKind) -> LearnerConfig {
         let mut config = self.learner_preset(env);
         if env == EnvKind::MountainCar {
