@@ -392,6 +392,16 @@ impl Protocol {
         })
     }
 
+    /// Checks a learner section given at `path` in the file; the error names its bad field.
+    fn check_learner(&self, path: &str, learner: Option<&LearnerConfig>) -> Result<(), StudyError> {
+        match learner.map(LearnerConfig::validate) {
+            Some(Err(tamer_learner::LearnerError::InvalidConfig { field, reason })) => {
+                Err(invalid(self, format!("{path}.{field}"), reason))
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Checks every value; the error names the first bad field and what is allowed.
     pub fn validate(&self) -> Result<(), StudyError> {
         let id_ok = !self.id.is_empty()
@@ -440,23 +450,9 @@ impl Protocol {
                     format!("each condition once; '{}' is repeated", spec.condition),
                 ));
             }
-            if let Some(learner) = &spec.learner
-                && let Err(tamer_learner::LearnerError::InvalidConfig { field, reason }) =
-                    learner.validate()
-            {
-                return Err(invalid(
-                    self,
-                    format!("conditions[{i}].learner.{field}"),
-                    reason,
-                ));
-            }
+            self.check_learner(&format!("conditions[{i}].learner"), spec.learner.as_ref())?;
         }
-        if let Some(learner) = &self.practice.learner
-            && let Err(tamer_learner::LearnerError::InvalidConfig { field, reason }) =
-                learner.validate()
-        {
-            return Err(invalid(self, format!("practice.learner.{field}"), reason));
-        }
+        self.check_learner("practice.learner", self.practice.learner.as_ref())?;
         self.order.validate(self)?;
         if self.training.episodes.is_none() && self.training.minutes.is_none() {
             return Err(invalid(
