@@ -218,6 +218,10 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
     floored.noise.min_std_fraction = 0.05;
     let mut by_events = nlp.clone();
     by_events.target.decay_counts = DecayCounts::FeedbackEvents;
+    let mut decaying = nlp.clone();
+    decaying.network.learning_rate_decay_events = 150.0;
+    let mut trusting = nlp.clone();
+    trusting.noise.trust_verdicts = 20.0;
     let mut advice = nlp.clone();
     advice.advice.enabled = true;
     // Contrast is on in MountainCar's presets and off in the arm's: the row flips it.
@@ -243,6 +247,8 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
         ("+artificial states, 5% floor", floored),
         ("both, epsilon by verdicts", by_events),
         (both_contrast_row, both_contrasted),
+        ("both, step size halved by 150 verdicts", decaying),
+        ("both, teacher trust over 20 verdicts", trusting),
         ("both, +advice (a spoken teacher advises)", advice),
     ]
 }

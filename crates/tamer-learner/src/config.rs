@@ -88,6 +88,13 @@ pub struct NetworkConfig {
     /// Adam's step size (the default, 3e-3, with a replay update every step, was chosen
     /// with the simulator).
     pub learning_rate: f64,
+    /// Feedback events over which Adam's step size falls to half: after N events (verdicts
+    /// and pieces of advice) it is `learning_rate / (1 + N / learning_rate_decay_events)`.
+    /// A policy the teacher has reached is then nudged, not overturned, by the verdicts
+    /// that follow it, while replay keeps training on every window so far. Counted in
+    /// events, not updates: replay runs every step whether the teacher speaks or not.
+    /// 0 (the default, the paper's) keeps the step size constant.
+    pub learning_rate_decay_events: f64,
     /// Names of the observation dimensions the network sees, from the environment's spec
     /// (`tamer-lab env list`); empty means all of them. Feedback that depends on a few of
     /// the dimensions is learnt from fewer events when the network is not also shown the
@@ -212,6 +219,15 @@ pub struct NoiseConfig {
     /// Floor on each dimension's standard deviation, as a fraction of that dimension's
     /// range, so that a coordinate at 0 still spreads (0 = the paper's, no floor).
     pub min_std_fraction: f64,
+    /// Teacher trust (the paper's open question: artificial states multiply a novice's
+    /// wrong verdicts). Over about this many verdicts the learner averages whether each
+    /// new verdict's sign agrees with H's prediction for the judged moves before the
+    /// update, starting from full agreement. Trust is `2 * agreement - 1`, floored at 0,
+    /// and scales both the spread (c and the floor) and the loss weight of every
+    /// artificial state: a teacher H agrees with no more than by chance trains as in Deep
+    /// TAMER, a consistent one as in the paper. 0 (the default, the paper's) trusts
+    /// every teacher fully.
+    pub trust_verdicts: f64,
 }
 
 /// How the target network follows the trained one.
@@ -284,6 +300,7 @@ impl Default for NetworkConfig {
         Self {
             hidden_layers: vec![64, 64],
             learning_rate: 3e-3,
+            learning_rate_decay_events: 0.0,
             inputs: Vec::new(),
         }
     }
@@ -324,6 +341,7 @@ impl Default for NoiseConfig {
             c: 0.1,
             reading: NoiseReading::StdProportional,
             min_std_fraction: 0.0,
+            trust_verdicts: 0.0,
         }
     }
 }
@@ -463,6 +481,10 @@ impl LearnerConfig {
             ));
         }
         positive("network.learning_rate", n.learning_rate)?;
+        non_negative(
+            "network.learning_rate_decay_events",
+            n.learning_rate_decay_events,
+        )?;
 
         let c = &self.credit;
         if c.steps == 0 {
@@ -534,6 +556,7 @@ impl LearnerConfig {
             MAX_ARTIFICIAL_STATES,
         )?;
         unit_interval("noise.min_std_fraction", z.min_std_fraction)?;
+        non_negative("noise.trust_verdicts", z.trust_verdicts)?;
 
         let t = &self.target;
         if !(t.tau > 0.0 && t.tau <= 1.0) {
@@ -938,6 +961,10 @@ mod tests {
             (|c| c.target.tau = 0.0, "target.tau"),
             (|c| c.network.learning_rate = -1.0, "network.learning_rate"),
             (
+                |c| c.network.learning_rate_decay_events = -1.0,
+                "network.learning_rate_decay_events",
+            ),
+            (
                 |c| c.network.hidden_layers = vec![8, 0],
                 "network.hidden_layers[1]",
             ),
@@ -961,6 +988,7 @@ mod tests {
                 "credit.max_delay",
             ),
             (|c| c.noise.min_std_fraction = 2.0, "noise.min_std_fraction"),
+            (|c| c.noise.trust_verdicts = -3.0, "noise.trust_verdicts"),
             (|c| c.exploration_epsilon = 1.5, "exploration_epsilon"),
             (|c| c.credit.fit_width = 0.0, "credit.fit_width"),
             (

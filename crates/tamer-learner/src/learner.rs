@@ -118,6 +118,8 @@ pub struct Learner {
     env_steps: u64,
     training_steps: u64,
     feedback_events: u64,
+    /// Running average of the verdicts' agreement with H (`noise.trust_verdicts`).
+    agreement: f64,
 }
 
 impl Learner {
@@ -187,6 +189,7 @@ impl Learner {
             env_steps: 0,
             training_steps: 0,
             feedback_events: 0,
+            agreement: 1.0,
             config,
         })
     }
@@ -194,6 +197,17 @@ impl Learner {
     /// The configuration in use.
     pub fn config(&self) -> &LearnerConfig {
         &self.config
+    }
+
+    /// Adam's step size now: `network.learning_rate`, decayed by the feedback events so
+    /// far when `network.learning_rate_decay_events` is set.
+    pub fn learning_rate(&self) -> f64 {
+        let n = &self.config.network;
+        if n.learning_rate_decay_events > 0.0 {
+            n.learning_rate / (1.0 + self.feedback_events as f64 / n.learning_rate_decay_events)
+        } else {
+            n.learning_rate
+        }
     }
 
     /// Feedback events and pieces of advice received (and credited to at least one pair).
@@ -311,8 +325,40 @@ impl Learner {
             return Ok(report);
         }
         self.feedback_events += 1;
+        self.measure_agreement(event.value, &credited)?;
         let window = self.feedback_window(event.value, credited);
         self.learn_from(window, report)
+    }
+
+    /// How far the teacher is trusted, in [0, 1]: `2 * agreement - 1` with
+    /// `noise.trust_verdicts` set, else 1. It scales the artificial states' spread and weight.
+    pub fn trust(&self) -> f64 {
+        if self.config.noise.trust_verdicts > 0.0 {
+            (2.0 * self.agreement - 1.0).max(0.0)
+        } else {
+            1.0
+        }
+    }
+
+    /// Folds into the running agreement whether verdict `h` has the sign of H's prediction
+    /// for the credited moves (their weighted mean), before H learns from it.
+    fn measure_agreement(
+        &mut self,
+        h: f64,
+        credited: &[(Experience, f64)],
+    ) -> Result<(), LearnerError> {
+        let verdicts = self.config.noise.trust_verdicts;
+        if verdicts <= 0.0 {
+            return Ok(());
+        }
+        let mut predicted = 0.0;
+        for (e, weight) in credited {
+            predicted += weight * self.predict(&e.obs)?[e.action];
+        }
+        let agrees = if predicted * h > 0.0 { 1.0 } else { 0.0 };
+        let rate = 1.0 / verdicts.max(1.0);
+        self.agreement += rate * (agrees - self.agreement);
+        Ok(())
     }
 
     /// The window that trains the judged moves towards `h` and, with `credit.contrast`,
@@ -648,6 +694,7 @@ impl Learner {
         let (value, grads) = self
             .network
             .forward_backward(&inputs, |outputs| rows.loss_and_gradient(outputs, actions))?;
+        self.optimizer.set_learning_rate(self.learning_rate());
         self.optimizer.step(&grads)?;
         self.training_steps += 1;
         if let Some(average) = self.average.as_mut() {
@@ -689,6 +736,8 @@ impl Learner {
         }
         if k > 0 {
             let noise = &self.config.noise;
+            let trust = self.trust();
+            let floors: Vec<f64> = self.std_floors.iter().map(|f| f * trust).collect();
             let mut artificial = [0.0; tamer_env::MAX_OBSERVATION_DIM];
             for (p, _) in &pairs {
                 for _ in 0..k {
@@ -696,15 +745,15 @@ impl Learner {
                         &p.obs,
                         &self.low,
                         &self.high,
-                        noise.c,
+                        noise.c * trust,
                         noise.reading,
-                        &self.std_floors,
+                        &floors,
                         &mut self.rng,
                         &mut artificial[..dim],
                     );
                     self.normaliser.push(&artificial[..dim], &mut x);
                     actions.push(p.action as u32);
-                    weights.push(p.weight as f32);
+                    weights.push((p.weight * trust) as f32);
                 }
             }
             let real = pairs.len();
@@ -949,6 +998,67 @@ mod tests {
         );
         assert_eq!(by_steps, epsilon(steps, 0.9, 0.05, 1000.0));
         assert_eq!(by_events, epsilon(2, 0.9, 0.05, 1000.0));
+    }
+
+    #[test]
+    fn the_step_size_halves_after_learning_rate_decay_events_verdicts() {
+        let run = |decay_events: f64, verdicts: usize| {
+            let mut config = LearnerConfig::nlp();
+            config.network.learning_rate = 0.004;
+            config.network.learning_rate_decay_events = decay_events;
+            let mut learner = tiny_after_steps(config, 3);
+            for _ in 0..verdicts {
+                learner
+                    .give_feedback(FeedbackEvent {
+                        value: 1.0,
+                        time: 0.25,
+                    })
+                    .unwrap();
+            }
+            (learner.learning_rate(), learner.optimizer.learning_rate())
+        };
+        // After N events: 0.004 / (1 + N / 4); the optimizer stepped with it last.
+        assert_eq!(run(4.0, 0), (0.004, 0.004));
+        assert_eq!(run(4.0, 4), (0.002, 0.002));
+        assert_eq!(run(4.0, 12), (0.001, 0.001));
+        assert_eq!(run(0.0, 12), (0.004, 0.004), "0 keeps it constant");
+    }
+
+    #[test]
+    fn trust_falls_with_each_verdict_h_disagrees_with_and_weighs_the_artificial_states() {
+        // H(0.25, a 0) = 1.0 and a step size too small to change it: every "bad" disagrees.
+        let mut config = LearnerConfig::nlp();
+        config.network.learning_rate = 1e-12;
+        config.noise.trust_verdicts = 4.0;
+        let trust_after = |value: f64, verdicts: usize| {
+            let mut learner = tiny_after_steps(config.clone(), 3);
+            (0..verdicts)
+                .map(|_| {
+                    learner
+                        .give_feedback(FeedbackEvent { value, time: 0.25 })
+                        .unwrap();
+                    learner.trust()
+                })
+                .collect::<Vec<_>>()
+        };
+        // Agreement 1 -> 0.75 -> 0.5625 -> 0.421875; trust = 2 * agreement - 1, floored at 0.
+        assert_eq!(trust_after(-1.0, 3), vec![0.5, 0.125, 0.0]);
+        assert_eq!(trust_after(1.0, 3), vec![1.0, 1.0, 1.0]);
+
+        // c = 0 puts the k = 2 artificial states on the real one; target off, label h = -1:
+        // loss = (1 + 1)^2 + trust * 2 * (1 + 1)^2, 12 at trust 1, 8 at trust 0.5.
+        config.noise.c = 0.0;
+        config.noise.artificial_states = 2;
+        config.target.enabled = false;
+        let mut learner = tiny(config.clone());
+        let w = window(-1.0, &[(0.25, 0, 1.0)]);
+        assert!((learner.loss(&[&w]).unwrap() - 12.0).abs() < 1e-5);
+        learner.agreement = 0.75;
+        assert!((learner.loss(&[&w]).unwrap() - 8.0).abs() < 1e-5);
+        config.noise.trust_verdicts = 0.0;
+        let mut trust_off = tiny(config);
+        trust_off.agreement = 0.75;
+        assert_eq!(trust_off.trust(), 1.0, "0 trusts every teacher fully");
     }
 
     #[test]
