@@ -923,12 +923,20 @@ fn print_text(header: &RunHeader, results: &[GroupResult]) {
         }
     }
     println!();
+    // The variant column is as wide as its longest name, so the ablation's rows line up.
+    let width = results
+        .iter()
+        .map(|g| g.variant.len())
+        .chain(["variant".len()])
+        .max()
+        .unwrap_or(0);
     println!(
-        "variant                       teacher  solved  eval mean (sd over seeds)  feedback events  success  verdicts to first solve"
+        "{:<width$}  teacher  solved  eval mean (sd over seeds)  feedback events  success  verdicts to first solve",
+        "variant"
     );
     for g in results {
         println!(
-            "{:<28}  {:<7}  {:>3}/{:<2}  {:>9.1} ({:>5.1})            {:>15.0}  {:>7}  {}",
+            "{:<width$}  {:<7}  {:>3}/{:<2}  {:>9.1} ({:>5.1})            {:>15.0}  {:>7}  {}",
             g.variant,
             g.teacher,
             g.solved,
