@@ -737,7 +737,12 @@ impl Learner {
         if k > 0 {
             let noise = &self.config.noise;
             let trust = self.trust();
-            let floors: Vec<f64> = self.std_floors.iter().map(|f| f * trust).collect();
+            // On the stack: rows are built for every replay update, once an environment step.
+            let mut floors = [0.0; tamer_env::MAX_OBSERVATION_DIM];
+            for (scaled, floor) in floors.iter_mut().zip(&self.std_floors) {
+                *scaled = floor * trust;
+            }
+            let floors = &floors[..self.std_floors.len()];
             let mut artificial = [0.0; tamer_env::MAX_OBSERVATION_DIM];
             for (p, _) in &pairs {
                 for _ in 0..k {
@@ -747,7 +752,7 @@ impl Learner {
                         &self.high,
                         noise.c * trust,
                         noise.reading,
-                        &floors,
+                        floors,
                         &mut self.rng,
                         &mut artificial[..dim],
                     );
