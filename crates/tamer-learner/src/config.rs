@@ -418,7 +418,13 @@ impl LearnerConfig {
     /// - half of the training moves random, so the verdicts cover moves the greedy policy
     ///   would not try yet;
     /// - the network sees only the gripper's velocity and the goal's offset from it, on
-    ///   which the verdicts depend.
+    ///   which the verdicts depend;
+    /// - advice (which matters only where it is taken) is not followed
+    ///   (`advice.follow_steps` 0): each move shifts the gripper's target 5 cm, so ten
+    ///   followed moves carry it half a metre past where "forward" was right, and
+    ///   `train_followed` then teaches the advised move at every one of those states. It
+    ///   trains H at the states of the 0.5 s before its onset (`advice.credit_seconds`): two
+    ///   moves, the stretch "forward" was about.
     ///
     /// RESULTS.md has what each of these does for the simulated teachers. A partial protocol
     /// learner section is filled from the plain `nlp` preset, not from this one: give the
@@ -437,6 +443,8 @@ impl LearnerConfig {
                     ..CreditConfig::default()
                 };
                 self.exploration_epsilon = 0.5;
+                self.advice.follow_steps = 0;
+                self.advice.credit_seconds = 0.5;
                 self.network.inputs = [
                     "gripper_vx",
                     "gripper_vy",
@@ -928,7 +936,7 @@ mod tests {
     }
 
     #[test]
-    fn the_arm_preset_changes_credit_exploration_and_inputs_only() {
+    fn the_arm_preset_changes_credit_exploration_inputs_and_following_only() {
         let arm = Condition::Nlp.learner_preset(EnvKind::Reach);
         arm.validate().unwrap();
         assert_eq!(arm.credit.window, CreditWindow::Time);
@@ -941,10 +949,23 @@ mod tests {
         back.exploration_epsilon = 0.0;
         back.evaluation_average_tau = 0.0;
         back.network.inputs.clear();
+        assert_eq!(
+            (arm.advice.follow_steps, arm.advice.credit_seconds),
+            (0, 0.5)
+        );
+        back.advice = AdviceConfig::default();
         assert_eq!(back, LearnerConfig::nlp());
         let base = Condition::DeepTamer.learner_preset(EnvKind::Reach);
         assert_eq!(base.noise.artificial_states, 0);
         assert_eq!(base.credit, arm.credit);
+        let advising = Condition::NlpAdvice.learner_preset(EnvKind::Reach);
+        assert!(advising.advice.enabled);
+        assert_eq!(advising.advice.follow_steps, 0);
+        let car = Condition::NlpAdvice.learner_preset(EnvKind::MountainCar);
+        assert_eq!(
+            (car.advice.follow_steps, car.advice.credit_seconds),
+            (10, 0.0)
+        );
     }
 
     /// A config edit that breaks one field, and the field the error must name.
