@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
-use tamer_audio::{CaptureEvent, Clock, MicConfig, Microphone, SegmentMode, VadEvent};
+use tamer_audio::{CaptureEvent, Clock, MicConfig, Microphone, SegmentMode, TurnTaker, VadEvent};
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechError, SpeechPipeline, SpokenFeedback};
 
@@ -39,8 +39,14 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
     let mut pipeline = SpeechPipeline::installed(&models, args.whisper.config())?;
     let mode = SegmentMode::default();
     if let Some(path) = &args.replay {
+        // Turns end where the transcript begun at a pause is a finished sentence, as long
+        // after the pause as that transcription took, as they would live.
         let replay = tamer_audio::replay_wav(path, 0.0, &mode)?;
-        for event in replay {
+        let turns = tamer_audio::take_turns(replay, mode.turn_end_silence(), |paused| {
+            let heard = pipeline.speculate(paused).ok().flatten();
+            heard.filter(SpokenFeedback::ends_turn).map(|f| f.latency)
+        });
+        for event in turns {
             if let Some(VadEvent::Utterance(utterance)) = event.into_speech() {
                 handle(&mut pipeline, &utterance, args.json, None)?;
             }
@@ -51,6 +57,7 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
     // the speech (as the samples time it) the value came, device buffering included.
     let t0 = Instant::now();
     let clock: Clock = Arc::new(move || t0.elapsed().as_secs_f64());
+    let mut turns = TurnTaker::new(mode.turn_end_silence());
     let microphone =
         Microphone::open(MicConfig::new(mode, clock.clone()).on_device(args.microphone.clone()))?;
     eprintln!(
@@ -60,6 +67,7 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
         microphone.device_sample_rate(),
         microphone.device_channels()
     );
+    let mut turn_events = Vec::new();
     loop {
         let first = microphone
             .events()
@@ -67,28 +75,45 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
             .context("the capture thread stopped")?;
         // What arrived while the last utterance was transcribed: a pause followed by later
         // speech events is stale, so only the newest is transcribed ahead of its close.
-        let batch: Vec<CaptureEvent> = std::iter::once(first)
-            .chain(microphone.events().try_iter())
-            .collect();
-        let newest_speech = batch
-            .iter()
-            .rposition(|e| matches!(e, CaptureEvent::Speech(_)));
-        for (i, event) in batch.into_iter().enumerate() {
+        for event in std::iter::once(first).chain(microphone.events().try_iter()) {
             match event {
-                CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => {
-                    eprintln!("[{onset:7.2} s] speech...");
-                }
-                CaptureEvent::Speech(VadEvent::Paused(paused)) => {
-                    // A failure here is retried, and reported, at the close.
-                    if Some(i) == newest_speech {
-                        let _ = pipeline.speculate(&paused);
-                    }
-                }
-                CaptureEvent::Speech(VadEvent::Utterance(utterance)) => {
-                    handle(&mut pipeline, &utterance, args.json, Some(&clock))?;
-                }
+                CaptureEvent::Speech(speech) => turns.push(speech, &mut turn_events),
                 CaptureEvent::Level(_) => {}
                 CaptureEvent::DeviceLost(error) => return Err(error.into()),
+            }
+        }
+        turn_events.extend(turns.poll(clock()));
+        let newest = turn_events.len().checked_sub(1);
+        for (i, event) in std::mem::take(&mut turn_events).into_iter().enumerate() {
+            match event {
+                VadEvent::SpeechStarted { onset, .. } => eprintln!("[{onset:7.2} s] speech..."),
+                VadEvent::Paused(paused) if Some(i) == newest => {
+                    // A failure here is retried, and reported, at the close. A finished
+                    // sentence ends the turn (once its silence has passed), unless speech
+                    // heard meanwhile has resumed it.
+                    if let Ok(Some(heard)) = pipeline.speculate(&paused)
+                        && heard.ends_turn()
+                    {
+                        for event in microphone.events().try_iter() {
+                            match event {
+                                CaptureEvent::Speech(speech) => {
+                                    turns.push(speech, &mut turn_events)
+                                }
+                                CaptureEvent::Level(_) => {}
+                                CaptureEvent::DeviceLost(error) => return Err(error.into()),
+                            }
+                        }
+                        if let Some(VadEvent::Utterance(utterance)) =
+                            turns.end_turn(&paused, clock())
+                        {
+                            handle(&mut pipeline, &utterance, args.json, Some(&clock))?;
+                        }
+                    }
+                }
+                VadEvent::Utterance(utterance) => {
+                    handle(&mut pipeline, &utterance, args.json, Some(&clock))?;
+                }
+                VadEvent::Paused(_) | VadEvent::Resumed { .. } => {}
             }
         }
     }

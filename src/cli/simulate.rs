@@ -106,8 +106,8 @@ pub struct SimulateArgs {
     /// assets/audio/phrases, which `scripts/make-phrase-clips.sh` makes).
     #[arg(long)]
     clips: Option<PathBuf>,
-    /// Seconds from the voice detector closing an utterance to its score (Whisper and the
-    /// sentiment model; the headless study scripts' `scoring_seconds`).
+    /// Seconds Whisper and the sentiment model take to score an utterance, begun at the
+    /// pause the voice detector reports (the headless study scripts' `scoring_seconds`).
     #[arg(long, default_value_t = 0.3)]
     scoring_seconds: f64,
     /// Seconds per spoken word: how long the simulated speaker's phrases last.

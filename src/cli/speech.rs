@@ -13,7 +13,9 @@
 //! speech thread runs, taking the wall-clock time they really take here: transcription begun
 //! at each pause the detector reports (a pause with a later event already waiting is
 //! skipped, as the study skips it), and the close, which takes the speculated value or
-//! transcribes. The same clips are also timed with transcription begun only at the close.
+//! transcribes. A transcript begun at a pause that is a finished sentence ends the turn
+//! when it is ready, as the study's does (`--wait-for-hangover` turns that off). The same
+//! clips are also timed with transcription begun only at the close.
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -24,7 +26,7 @@ use std::time::Instant;
 use tamer_audio::{CaptureEvent, SegmentMode, VadConfig, VadEvent};
 use tamer_models::ModelsDir;
 use tamer_speech::wer;
-use tamer_speech::{AudioContext, SpeechPipeline, TranscriberConfig};
+use tamer_speech::{AudioContext, SpeechPipeline, SpokenFeedback, TranscriberConfig};
 use tamer_teacher::PhraseBank;
 
 /// Options every command that runs Whisper takes.
@@ -94,6 +96,10 @@ pub struct BenchArgs {
     /// (default: the detector's own).
     #[arg(long, default_value_t = VadConfig::default().pause_s)]
     pause: f64,
+    /// Never end a turn at a pause: every utterance waits for the detector's hangover, as
+    /// before turns ended at finished sentences.
+    #[arg(long)]
+    wait_for_hangover: bool,
     #[command(flatten)]
     whisper: WhisperArgs,
 }
@@ -164,15 +170,18 @@ fn sorted(values: impl IntoIterator<Item = f64>) -> Vec<f64> {
     v
 }
 
-/// The detector's pauses and closes for a clip heard live ([`tamer_audio::hear_clip`]: the
-/// room quiet after it until the detector closes).
+/// The detector's events for a clip heard live ([`tamer_audio::hear_clip`]: the room quiet
+/// after it until the detector closes).
 fn detector_events(samples: &[f32], detector: &VadConfig) -> Vec<VadEvent> {
     tamer_audio::hear_clip(samples, 0.0, &SegmentMode::Vad(detector.clone()))
         .into_iter()
         .filter_map(CaptureEvent::into_speech)
-        .filter(|e| matches!(e, VadEvent::Paused(_) | VadEvent::Utterance(_)))
         .collect()
 }
+
+/// A value computed at a pause: the pause's time, the turn's onset, the value, and when the
+/// worker had it.
+type Speculated = (f64, f64, Option<SpokenFeedback>, f64);
 
 /// What one speech worker delivers for a clip's detector events.
 struct Delivered {
@@ -185,45 +194,75 @@ struct Delivered {
     last: Option<(f64, f64)>,
 }
 
-/// Runs the events through one worker in virtual time, each job taking its measured
-/// wall-clock time; with `speculate`, pauses are transcribed ahead of the close.
+/// Runs the detector's events through one worker in virtual time, each job taking its
+/// measured wall-clock time. With `speculate`, each pause is transcribed ahead of the close
+/// (a pause with a later event already waiting is skipped, as the study skips it), and with
+/// `end_turns` (the least silence) as well, a finished sentence ends its turn when its
+/// transcript is ready and that silence has passed ([`tamer_audio::take_turns`]). A close takes the value computed at its pause, or is
+/// transcribed when the worker is free.
 fn deliver(
     pipeline: &mut SpeechPipeline,
     events: &[VadEvent],
     speculate: bool,
+    end_turns: Option<f64>,
 ) -> anyhow::Result<Delivered> {
     let mut free = f64::NEG_INFINITY;
+    let mut speculated: Vec<Speculated> = Vec::new();
+    let mut failure = None;
+    let next_event_after = |t: f64| (events.iter().map(VadEvent::emitted_at)).find(|&e| e > t);
+    let raw = events.iter().cloned().map(CaptureEvent::Speech);
+    let turns = tamer_audio::take_turns(raw, end_turns, |paused| {
+        let begin = free.max(paused.emitted_at);
+        let stale = next_event_after(paused.emitted_at).is_some_and(|next| next <= begin);
+        if !speculate || stale || failure.is_some() {
+            return None;
+        }
+        let timer = Instant::now();
+        let value = pipeline
+            .speculate(paused)
+            .map_err(|e| failure = Some(e))
+            .ok()?;
+        free = begin + timer.elapsed().as_secs_f64();
+        let at = paused.pause.map_or(paused.emitted_at, |p| p.at);
+        speculated.push((at, paused.onset, value.clone(), free));
+        value
+            .filter(SpokenFeedback::ends_turn)
+            .map(|_| free - paused.emitted_at)
+    });
+    if let Some(e) = failure {
+        return Err(e.into());
+    }
     let mut out = Delivered {
         texts: Vec::new(),
         compute: Vec::new(),
-        speculated: 0,
+        speculated: speculated.len(),
         closed: 0,
         last: None,
     };
-    for (i, event) in events.iter().enumerate() {
-        let begin = free.max(event.emitted_at());
-        let timer = Instant::now();
-        match event {
-            VadEvent::Paused(paused) => {
-                let stale = events.get(i + 1).is_some_and(|e| e.emitted_at() <= begin);
-                if speculate && !stale {
-                    out.speculated += 1;
-                    pipeline.speculate(paused)?;
-                    free = begin + timer.elapsed().as_secs_f64();
-                }
-            }
-            VadEvent::Utterance(utterance) => {
-                let value = pipeline.feedback(utterance)?;
-                out.closed += 1;
+    for utterance in turns.into_iter().filter_map(|e| match e.into_speech() {
+        Some(VadEvent::Utterance(u)) => Some(u),
+        _ => None,
+    }) {
+        out.closed += 1;
+        let at_pause = (speculated.iter()).find(|(at, onset, ..)| {
+            *onset == utterance.onset && utterance.pause.is_some_and(|p| p.at == *at)
+        });
+        let (value, ready) = match at_pause {
+            Some((.., value, ready)) => (value.clone(), ready.max(utterance.emitted_at)),
+            None => {
+                let begin = free.max(utterance.emitted_at);
+                let timer = Instant::now();
+                let heard = utterance.heard_samples();
+                let value = pipeline.feedback_for(heard, utterance.onset, utterance.end)?;
                 free = begin + timer.elapsed().as_secs_f64();
-                if let Some(feedback) = value {
-                    out.compute.push(feedback.latency);
-                    out.texts.push(feedback.transcript);
-                }
-                out.last = Some((free, utterance.emitted_at));
+                (value, free)
             }
-            VadEvent::SpeechStarted { .. } => {}
+        };
+        if let Some(feedback) = value {
+            out.compute.push(feedback.latency);
+            out.texts.push(feedback.transcript);
         }
+        out.last = Some((ready, utterance.emitted_at));
     }
     Ok(out)
 }
@@ -278,6 +317,7 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let detector = VadConfig {
         hangover_s: args.hangover,
         pause_s: args.pause,
+        end_turn_at_pause: !args.wait_for_hangover,
         ..VadConfig::default()
     };
     let mut silent_clips = (0, 0);
@@ -300,8 +340,9 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
             close_after_end: None,
         };
         for run in 0..repeat {
-            let early = deliver(&mut pipeline, &events, true)?;
-            let late = deliver(&mut pipeline, &events, false)?;
+            let silence = SegmentMode::Vad(detector.clone()).turn_end_silence();
+            let early = deliver(&mut pipeline, &events, true, silence)?;
+            let late = deliver(&mut pipeline, &events, false, None)?;
             jobs = (jobs.0 + early.speculated, jobs.1 + early.closed);
             if let (Some((_, end)), Some((ready, closed)), Some((ready_late, _))) =
                 (clip.speech, early.last, late.last)
@@ -360,8 +401,17 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
     }
 
     println!(
-        "settings: threads {}, audio_ctx {:?}, greedy, {} run(s) per clip, hangover {:.2} s",
-        config.threads, config.audio_ctx, repeat, detector.hangover_s
+        "settings: threads {}, audio_ctx {:?}, greedy, {} run(s) per clip, hangover {:.2} s, \
+         turns end at finished sentences: {}",
+        config.threads,
+        config.audio_ctx,
+        repeat,
+        detector.hangover_s,
+        if detector.end_turn_at_pause {
+            "yes"
+        } else {
+            "no"
+        }
     );
     println!(
         "{:<8} {:<46} {:>6} {:>5} {:>9} {:>9} {:>9}  transcript",
@@ -442,7 +492,7 @@ fn bench(args: BenchArgs) -> anyhow::Result<()> {
         sorted(rows.iter().flat_map(|r| r.from_end.clone())),
     );
     line(
-        "end of speech -> the detector's close, all annotated utterances",
+        "end of speech -> the turn's close, all annotated utterances",
         sorted(rows.iter().filter_map(|r| r.close_after_end)),
     );
     line(

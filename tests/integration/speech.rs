@@ -409,7 +409,7 @@ fn the_close_takes_the_value_speculated_at_its_pause() {
                     assert_eq!(Some(value), speculated.take(), "{file}");
                     closed += 1;
                 }
-                VadEvent::SpeechStarted { .. } => {}
+                VadEvent::SpeechStarted { .. } | VadEvent::Resumed { .. } => {}
             }
         }
     }

@@ -17,7 +17,7 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
     let protocol = short_protocol(dir.path(), 100, serde_json::json!({"minutes": 0.5}), 3, &[]);
     let script = serde_json::json!({
         "screen_seconds": 1.0,
-        "scoring_seconds": 0.4,
+        "scoring_seconds": 0.1,
         "answers": {"sus": sus(4)},
         "answers_after": {"nlp": {"sus": sus(3)}, "nlp-pauses": {"sus": sus(5)},
                           "deep-tamer": {"sus": sus(2)}},
@@ -163,13 +163,15 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
             let shown = steps_at_or_before(b, onset);
             assert_eq!(fb["credited_pairs"].as_u64().unwrap(), shown.min(10));
             assert!(shown >= 20, "{shown} steps before {onset}");
-            // Scoring (0.4 s, scoring_seconds) begins at the pause the detector reports
-            // 0.1 s after the speech ends, and is done when the detector closes the
-            // utterance 0.5 s (its hangover) after the end: the score arrives at the close.
+            // Scoring (0.1 s, scoring_seconds) begins at the pause the detector reports
+            // 0.1 s after the speech ends. Each transcript is a finished sentence, so its
+            // turn ends once 0.3 s of silence (`end_turn_silence_s`) has passed, not at the
+            // detector's close 0.5 s (its hangover) after the end. The comma of "no, wrong
+            // way" (0.2 s) does not end a turn.
             let arrived = f(&scored[k]["time"]);
             let after_end = arrived - f(&scored[k]["end"]);
             assert!(
-                (after_end - 0.5).abs() < 1e-6,
+                (after_end - 0.3).abs() < 1e-6,
                 "scored {after_end} s after the end"
             );
             let between = step_times(b)
@@ -182,9 +184,9 @@ fn a_headless_session_follows_the_plan_pauses_exactly_and_scores_speech() {
                     "a step between onset {detected} and scoring {arrived}"
                 );
             } else {
-                // About 0.5 s of speech after the detection and the 0.5 s hangover, at 10
+                // About 0.5 s of speech after the detection and the 0.3 s of silence, at 10
                 // steps a second.
-                assert!(between >= 8, "nlp keeps stepping while speaking: {between}");
+                assert!(between >= 6, "nlp keeps stepping while speaking: {between}");
             }
         }
     }

@@ -22,6 +22,9 @@ fn show(event: &CaptureEvent, nl: &str) {
         CaptureEvent::Speech(VadEvent::Paused(u)) => {
             eprintln!("{nl}pause at {:.2} s", u.emitted_at);
         }
+        CaptureEvent::Speech(VadEvent::Resumed { onset, .. }) => {
+            eprintln!("{nl}speech again from {onset:.2} s");
+        }
         CaptureEvent::Speech(VadEvent::Utterance(u)) => {
             eprintln!(
                 "{nl}utterance {:.2}-{:.2} s: {} samples, closed at {:.2} s",

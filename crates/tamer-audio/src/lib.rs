@@ -14,7 +14,9 @@
 //! study engine pauses the simulation here), then exactly one [`VadEvent::Utterance`] with the
 //! samples, `onset` and `end` (for the transcriber and the feedback's time). Between them, a
 //! [`VadEvent::Paused`] at each stop of the speech lets the speech path start transcribing
-//! before the close (see [`Utterance::heard_samples`]). Silence and steady
+//! before the close (see [`Utterance::heard_samples`]), and [`VadEvent::Resumed`] says the
+//! speech went on after one. Where that transcript is a finished sentence, [`TurnTaker`] lets
+//! the speech path end the turn there instead of after the hangover. Silence and steady
 //! noise produce neither (noise that switches on mid-session gives one short utterance, see
 //! [`VoiceActivityDetector`]). [`CaptureEvent::Level`] readings come 20 times a second.
 //!
@@ -42,6 +44,7 @@ mod ptt;
 mod replay;
 mod resample;
 mod sample_clock;
+mod turns;
 mod vad;
 mod wav;
 
@@ -54,6 +57,7 @@ pub use pipeline::{CaptureEvent, CapturePipeline, LEVEL_INTERVAL_S, SegmentMode}
 pub use playback::Speaker;
 pub use ptt::{HISTORY_S, PushToTalk, PushToTalkConfig};
 pub use replay::{Replay, hear_clip, replay_wav};
+pub use turns::{TurnTaker, take_turns};
 pub use vad::{Pause, Utterance, VadConfig, VadEvent, VoiceActivityDetector};
 pub use wav::{Audio16k, load_wav, wav_bytes};
 

@@ -24,6 +24,18 @@ pub enum SegmentMode {
     PushToTalk(PushToTalkConfig),
 }
 
+impl SegmentMode {
+    /// The silence after which a finished sentence may end its turn at a pause
+    /// ([`crate::TurnTaker`]): the detector's `end_turn_silence_s`, or `None` where turns
+    /// always wait for the close (`end_turn_at_pause` off; push-to-talk reports no pauses).
+    pub fn turn_end_silence(&self) -> Option<f64> {
+        match self {
+            SegmentMode::Vad(c) if c.end_turn_at_pause => Some(c.end_turn_silence_s),
+            _ => None,
+        }
+    }
+}
+
 impl Default for SegmentMode {
     fn default() -> Self {
         SegmentMode::Vad(VadConfig::default())

@@ -35,7 +35,9 @@
 //! stands. If no speech follows before the close, the closing
 //! utterance names that pause ([`Utterance::pause`]), and what the speech path heard is the
 //! audio up to it ([`Utterance::heard_samples`]): a transcript begun at the pause stands for
-//! the utterance, so Whisper runs during the hangover instead of after it.
+//! the utterance, so Whisper runs during the hangover instead of after it. Speech after a
+//! reported pause emits [`VadEvent::Resumed`], which [`crate::TurnTaker`] uses to start a new
+//! turn where the speech path ended one at that pause.
 
 use std::collections::VecDeque;
 
@@ -77,6 +79,18 @@ pub struct VadConfig {
     pub steady_s: f64,
     /// How fast the noise floor may rise outside speech (dB per second).
     pub floor_rise_db_per_s: f32,
+    /// Whether the speech path may end a turn at a pause instead of waiting out the
+    /// hangover, when the transcript begun there is a finished sentence
+    /// ([`crate::TurnTaker`]): the value then comes `end_turn_silence_s`, or `pause_s` plus
+    /// the transcription, after the end of speech, rather than `hangover_s` after it. Off,
+    /// every utterance waits for the hangover, and speech that resumes within it always
+    /// joins the same utterance.
+    pub end_turn_at_pause: bool,
+    /// Silence this long at least before a finished sentence ends its turn: longer than a
+    /// speaker's pause at a comma ("no, wrong way"), so that a fast transcript does not cut
+    /// the phrase in two, and shorter than the hangover, which waits for speakers drawing
+    /// breath in an unfinished sentence.
+    pub end_turn_silence_s: f64,
 }
 
 impl Default for VadConfig {
@@ -93,6 +107,8 @@ impl Default for VadConfig {
             max_utterance_s: 8.0,
             steady_s: 1.0,
             floor_rise_db_per_s: 3.0,
+            end_turn_at_pause: true,
+            end_turn_silence_s: 0.3,
         }
     }
 }
@@ -181,6 +197,15 @@ pub enum VadEvent {
     /// this pause), for starting its transcription before the close. Superseded when speech
     /// resumes; each utterance has zero or more of these, all before its close.
     Paused(Utterance),
+    /// Speech came back after a reported pause: that pause no longer ends the utterance.
+    /// Where the speech path ended the turn at the pause ([`crate::TurnTaker`]), this is
+    /// where the next turn begins.
+    Resumed {
+        /// The start of the first speech frame after the pause.
+        onset: f64,
+        /// The end of that frame, when the detector heard it.
+        detected_at: f64,
+    },
     /// A finished utterance.
     Utterance(Utterance),
 }
@@ -189,7 +214,9 @@ impl VadEvent {
     /// The time at which the event could be known; events arrive in this order.
     pub fn emitted_at(&self) -> f64 {
         match self {
-            VadEvent::SpeechStarted { detected_at, .. } => *detected_at,
+            VadEvent::SpeechStarted { detected_at, .. } | VadEvent::Resumed { detected_at, .. } => {
+                *detected_at
+            }
             VadEvent::Paused(u) | VadEvent::Utterance(u) => u.emitted_at,
         }
     }
@@ -355,9 +382,14 @@ impl VoiceActivityDetector {
                     }
                 }
                 if loud_enough && energy > floor + c.continue_db {
+                    if active.pause.take().is_some() {
+                        events.push(VadEvent::Resumed {
+                            onset: t0,
+                            detected_at: t1,
+                        });
+                    }
                     active.last_speech_end = t1;
                     active.speech_s += frame_s;
-                    active.pause = None;
                     confirm(active, c.min_speech_s, t1, events);
                 } else if active.confirmed
                     && active.pause.is_none()

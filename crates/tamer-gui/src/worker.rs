@@ -16,7 +16,8 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 use tamer_audio::{
-    CaptureEvent, InputDevice, MicConfig, Microphone, SegmentMode, Utterance, VadConfig, VadEvent,
+    CaptureEvent, InputDevice, MicConfig, Microphone, SegmentMode, TurnTaker, Utterance, VadConfig,
+    VadEvent,
 };
 use tamer_learner::Condition;
 use tamer_models::ModelsDir;
@@ -332,6 +333,8 @@ enum SpeechMsg {
     Unavailable(String),
     /// The report on an utterance, and its audio for the session to keep.
     Heard(Heard, Recording),
+    /// The utterance as it stood at this pause is a finished sentence: its turn may end.
+    TurnEnded(Utterance),
 }
 
 /// Reads the session log's new lines as they are appended (the engine's own record of each
@@ -394,6 +397,8 @@ struct State {
     mic: Option<Microphone>,
     mic_mode: Option<MicrophoneMode>,
     recorded: VecDeque<CaptureEvent>,
+    /// The detector's events as turns, ended at pauses the speech thread found finished.
+    turns: TurnTaker,
     speech_jobs: Option<Sender<SpeechJob>>,
     speech_results: Receiver<SpeechMsg>,
 }
@@ -431,6 +436,7 @@ impl State {
             mic: None,
             mic_mode: None,
             recorded: VecDeque::new(),
+            turns: TurnTaker::default(),
             speech_jobs,
             speech_results,
         };
@@ -444,6 +450,7 @@ impl State {
         }
         self.mic = None;
         let segment = mode.segment_mode();
+        self.turns = TurnTaker::new(segment.turn_end_silence());
         let clock = self.config.clock.clone();
         let config = MicConfig::new(segment, Arc::new(move || clock.now()))
             .on_device(self.config.microphone_device.clone());
@@ -513,6 +520,7 @@ impl State {
             }
             Command::PlayRecording(path) => {
                 let mode = SegmentMode::Vad(VadConfig::default());
+                self.turns = TurnTaker::new(mode.turn_end_silence());
                 match tamer_audio::replay_wav(&path, self.now(), &mode) {
                     Ok(events) => self.recorded.extend(events),
                     Err(e) => self.published.error = Some(crate::error_text(&e)),
@@ -644,18 +652,11 @@ impl State {
     fn capture(&mut self, event: CaptureEvent) {
         match event {
             CaptureEvent::Level(level) => self.published.level = level.meter_fraction(),
-            CaptureEvent::Speech(VadEvent::SpeechStarted { onset, .. }) => {
-                self.input(Input::Utterance(UtteranceEvent::SpeechStarted { onset }));
-            }
-            CaptureEvent::Speech(VadEvent::Paused(paused)) => {
-                if let Some(jobs) = &self.speech_jobs {
-                    let _ = jobs.send(SpeechJob::Speculate(paused));
-                }
-            }
-            CaptureEvent::Speech(VadEvent::Utterance(utterance)) => {
-                if let Some(jobs) = &self.speech_jobs {
-                    self.published.scoring += 1;
-                    let _ = jobs.send(SpeechJob::Close(utterance));
+            CaptureEvent::Speech(event) => {
+                let mut turns = Vec::new();
+                self.turns.push(event, &mut turns);
+                for event in turns {
+                    self.turn_event(event);
                 }
             }
             CaptureEvent::DeviceLost(e) => {
@@ -666,8 +667,42 @@ impl State {
         }
     }
 
+    /// A turn's start, pause or close: the session hears of the start, the speech thread
+    /// gets the audio.
+    fn turn_event(&mut self, event: VadEvent) {
+        match event {
+            VadEvent::SpeechStarted { onset, .. } => {
+                self.input(Input::Utterance(UtteranceEvent::SpeechStarted { onset }));
+            }
+            VadEvent::Paused(paused) => {
+                if let Some(jobs) = &self.speech_jobs {
+                    let _ = jobs.send(SpeechJob::Speculate(paused));
+                }
+            }
+            VadEvent::Utterance(utterance) => {
+                if let Some(jobs) = &self.speech_jobs {
+                    self.published.scoring += 1;
+                    let _ = jobs.send(SpeechJob::Close(utterance));
+                }
+            }
+            VadEvent::Resumed { .. } => {}
+        }
+    }
+
     fn speech(&mut self, msg: SpeechMsg) {
         match msg {
+            SpeechMsg::TurnEnded(paused) => {
+                // Speech heard before now that is still queued decides first.
+                let queued: Vec<CaptureEvent> =
+                    (self.mic.as_ref()).map_or_else(Vec::new, |m| m.events().try_iter().collect());
+                for event in queued {
+                    self.capture(event);
+                }
+                self.release_recorded();
+                if let Some(closed) = self.turns.end_turn(&paused, self.now()) {
+                    self.turn_event(closed);
+                }
+            }
             SpeechMsg::Ready => self.published.speech = SpeechState::Ready,
             SpeechMsg::Unavailable(why) => self.published.speech = SpeechState::Unavailable(why),
             SpeechMsg::Heard(heard, recording) => {
@@ -697,6 +732,9 @@ impl State {
     }
 
     fn tick(&mut self) {
+        if let Some(closed) = self.turns.poll(self.now()) {
+            self.turn_event(closed);
+        }
         self.input(Input::Tick);
         self.read_tail(None);
     }
@@ -792,7 +830,8 @@ impl State {
 
 /// Work for the speech thread, in the order the detector reported it.
 enum SpeechJob {
-    /// An utterance as it stood at a pause: transcribed ahead of its close.
+    /// An utterance as it stood at a pause: transcribed ahead of its close, and its turn
+    /// ended there when the transcript is a finished sentence.
     Speculate(Utterance),
     /// A closed utterance: its value goes to the session.
     Close(Utterance),
@@ -833,8 +872,12 @@ fn speech_thread(
             // close computes its own value. A failed speculation is retried by the close,
             // which reports the error.
             SpeechJob::Speculate(paused) => {
-                if jobs.is_empty() {
-                    let _ = pipeline.speculate(&paused);
+                if jobs.is_empty()
+                    && let Ok(Some(feedback)) = pipeline.speculate(&paused)
+                    && feedback.ends_turn()
+                    && results.send(SpeechMsg::TurnEnded(paused)).is_err()
+                {
+                    return;
                 }
                 continue;
             }

@@ -16,7 +16,7 @@ pub mod wer;
 mod whisper_log;
 
 pub use error::SpeechError;
-pub use pipeline::{SpeechPipeline, SpokenFeedback};
+pub use pipeline::{SpeechPipeline, SpokenFeedback, ends_a_sentence};
 pub use transcriber::{
     AudioContext, FEEDBACK_PROMPT, FULL_AUDIO_CTX, Hallucination, SAMPLE_RATE, Transcriber,
     TranscriberConfig, Transcript, spoken_words,

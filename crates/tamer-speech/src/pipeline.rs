@@ -45,6 +45,30 @@ impl SpokenFeedback {
     pub fn time(&self) -> f64 {
         self.onset
     }
+
+    /// Whether the transcript is a finished sentence, so that a turn may end at the pause
+    /// it was heard at ([`tamer_audio::TurnTaker`]) instead of after the hangover.
+    pub fn ends_turn(&self) -> bool {
+        ends_a_sentence(&self.transcript)
+    }
+}
+
+/// Words after which a speaker is not done ("go to the", "left and", "not" of "not good"),
+/// whatever Whisper's punctuation says: it ends a clip cut at a breath with a full stop too.
+const UNFINISHED_ENDINGS: [&str; 22] = [
+    "and", "but", "or", "so", "then", "to", "the", "a", "an", "of", "with", "if", "because", "um",
+    "uh", "not", "never", "very", "too", "really", "don't", "that's",
+];
+
+/// A transcript that ends with `.`, `!` or `?` (not an ellipsis, Whisper's mark for speech
+/// trailing off) and whose last word does not leave the sentence open.
+pub fn ends_a_sentence(transcript: &str) -> bool {
+    let text = transcript.trim_end();
+    let finished = text.ends_with(['.', '!', '?']) && !text.ends_with("..") && !text.ends_with('…');
+    let last = (text.split_whitespace().last().unwrap_or(""))
+        .trim_matches(|c: char| !c.is_alphanumeric())
+        .to_lowercase();
+    finished && !last.is_empty() && !UNFINISHED_ENDINGS.contains(&last.as_str())
 }
 
 /// The warm transcriber and scorer, kept together so each utterance pays only for inference.
@@ -150,5 +174,37 @@ impl SpeechPipeline {
             transcribe_s: (transcribed - started).as_secs_f64(),
             score_s: (done - transcribed).as_secs_f64(),
         }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ends_a_sentence;
+
+    #[test]
+    fn a_sentence_ends_with_its_mark_unless_it_trails_off_or_hangs_on_a_word() {
+        for done in [
+            "Good job.",
+            "Go left!",
+            "Is that right?",
+            "No. Go left.",
+            "Perfect. ",
+        ] {
+            assert!(ends_a_sentence(done), "{done}");
+        }
+        for open in [
+            "Good job",
+            "Go left...",
+            "Go left\u{2026}",
+            "Go to the.",
+            "Left and.",
+            "Um.",
+            "Not.",
+            "That's.",
+            "",
+            ".",
+        ] {
+            assert!(!ends_a_sentence(open), "{open}");
+        }
     }
 }

@@ -771,6 +771,7 @@ pub fn run_script(
         speech,
         oracle,
         heard: HashMap::new(),
+        speculated: HashMap::new(),
         summary: RunSummary::default(),
     };
     let total = session.stages().len();
@@ -834,31 +835,39 @@ struct Runner<'s, 'p> {
     oracle: Option<Arc<dyn Oracle>>,
     /// Results by utterance (see [`Script::reuse_transcripts`]).
     heard: HeardCache,
+    /// Results computed at a pause, by utterance, for the close that follows it.
+    speculated: HeardCache,
     summary: RunSummary,
 }
 
 impl Runner<'_, '_> {
-    /// Transcribes and scores a detected utterance: what the session hears of it.
-    fn hear(&mut self, utterance: &Utterance) -> UtteranceEvent {
+    /// Transcribes and scores what the speech path hears of an utterance, or reuses a
+    /// result for the same samples (see [`Script::reuse_transcripts`]).
+    fn transcribe(&mut self, utterance: &Utterance) -> Result<Option<(String, f64)>, String> {
         let pipeline = self.speech.as_deref_mut().expect("checked at start");
         let key = samples_key(utterance.heard_samples());
-        let result = match self
-            .heard
-            .get(&key)
-            .filter(|_| self.script.reuse_transcripts)
-        {
-            Some(known) => Ok(known.clone()),
-            None => {
-                self.summary.transcribed += 1;
-                let result = pipeline
-                    .feedback(utterance)
-                    .map(|f| f.map(|f| (f.transcript, f.score)))
-                    .map_err(|e| crate::error_text(&e));
-                if let Ok(known) = &result {
-                    self.heard.insert(key, known.clone());
-                }
-                result
-            }
+        if let Some(known) = (self.heard.get(&key)).filter(|_| self.script.reuse_transcripts) {
+            return Ok(known.clone());
+        }
+        self.summary.transcribed += 1;
+        let heard = utterance.heard_samples();
+        let result = pipeline
+            .feedback_for(heard, utterance.onset, utterance.end)
+            .map(|f| f.map(|f| (f.transcript, f.score)))
+            .map_err(|e| crate::error_text(&e));
+        if let Ok(known) = &result {
+            self.heard.insert(key, known.clone());
+        }
+        result
+    }
+
+    /// Transcribes and scores a detected utterance: what the session hears of it. A value
+    /// computed at the pause that ended it is taken, as the live speech thread takes it.
+    fn hear(&mut self, utterance: &Utterance) -> UtteranceEvent {
+        let key = samples_key(utterance.heard_samples());
+        let result = match self.speculated.remove(&key) {
+            Some(known) => Ok(known),
+            None => self.transcribe(utterance),
         };
         let event = utterance_event(result, utterance.onset, utterance.end);
         match &event {
@@ -872,8 +881,19 @@ impl Runner<'_, '_> {
 
     /// A recording played from block time `start` (seconds): what the session receives,
     /// and when.
-    fn play(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(Micros, Due)> {
-        capture(audio, start, mode)
+    /// A recording heard from `start` on: the onsets at once and each utterance for
+    /// scoring at its close (a turn that ends at a pause closes `scoring_seconds` after it).
+    fn play(&mut self, audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(Micros, Due)> {
+        let scoring_seconds = self.script.scoring_seconds;
+        let heard = capture(audio, start, mode, scoring_seconds, |paused| {
+            let result = self.transcribe(paused);
+            if let Ok(known) = &result {
+                let key = samples_key(paused.heard_samples());
+                self.speculated.insert(key, known.clone());
+            }
+            result
+        });
+        heard
             .into_iter()
             .map(|(at, heard)| match heard {
                 Heard::Started(onset) => (
@@ -1024,7 +1044,8 @@ impl SpeechSeam for ScriptSeam<'_, '_, '_> {
         let audio = script.wav(&list[*next % list.len()]);
         *next += 1;
         let start = seconds(onset);
-        self.pending.extend(Runner::play(audio, start, self.mode));
+        let heard = self.ctx.play(audio, start, self.mode);
+        self.pending.extend(heard);
         Ok(Spoken {
             end: micros(start + audio.duration()),
             inputs: Vec::new(),
@@ -1035,8 +1056,10 @@ impl SpeechSeam for ScriptSeam<'_, '_, '_> {
 /// When the session hears of a phrase spoken into the voice detector, with Whisper and the
 /// scorer taking `scoring_seconds` from the pause the detector reports `pause_s` after the
 /// speech ends: the onset once the detector has heard `min_speech_s` of speech, the score
-/// when the detector closes the utterance (`hangover_s` of silence after the end) or when
-/// the scoring finishes, whichever is later. The simulator and headless scripts both use it.
+/// when the scoring finishes or `end_turn_silence_s` after the end, whichever is later,
+/// since a phrase is a finished sentence and its turn ends at the pause (with
+/// `end_turn_at_pause` off, the detector's close `hangover_s` after the end takes the
+/// place of the silence). The simulator and headless scripts both use it.
 pub fn modelled_speech_timing(scoring_seconds: f64) -> SpeechTiming {
     let vad = VadConfig::default();
     SpeechTiming {
@@ -1044,6 +1067,7 @@ pub fn modelled_speech_timing(scoring_seconds: f64) -> SpeechTiming {
         close_seconds: vad.hangover_s,
         pause_report_seconds: Some(vad.pause_s),
         scoring_seconds,
+        turn_end_seconds: SegmentMode::Vad(vad.clone()).turn_end_silence(),
     }
 }
 
@@ -1117,7 +1141,7 @@ impl Occupant for ScriptOccupant<'_, '_, '_> {
                 }
                 Due::Wav(path) => {
                     let script = self.ctx.script;
-                    for (t, due) in Runner::play(script.wav(&path), seconds(time), &self.mode) {
+                    for (t, due) in self.ctx.play(script.wav(&path), seconds(time), &self.mode) {
                         self.push(t, due);
                     }
                 }

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use tamer_audio::{Audio16k, CaptureEvent, SegmentMode, Utterance, VadEvent};
-use tamer_speech::SpeechPipeline;
+use tamer_speech::{SpeechPipeline, ends_a_sentence};
 use tamer_teacher::{PhraseBank, Utterance as Phrase};
 use tamer_training::{Micros, SpeechSeam, Spoken, micros};
 
@@ -27,11 +27,23 @@ pub(crate) enum Heard {
 /// Runs a recording through the capture pipeline as if heard from `start` on
 /// ([`tamer_audio::hear_clip`]: the room is quiet after it for the detector's hangover),
 /// and returns what it reports when: the speech onset as soon as the detector is sure, and
-/// each finished utterance when the detector closes it. With push-to-talk the participant
-/// holds the key for the whole recording.
-pub(crate) fn capture(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(f64, Heard)> {
+/// each finished utterance when the detector closes it, or, where `transcribe` makes a
+/// finished sentence of the utterance as it stood at a pause, `scoring_seconds` after that
+/// pause ([`tamer_audio::take_turns`]). With push-to-talk the participant holds the key for
+/// the whole recording.
+pub(crate) fn capture(
+    audio: &Audio16k,
+    start: f64,
+    mode: &SegmentMode,
+    scoring_seconds: f64,
+    mut transcribe: impl FnMut(&Utterance) -> Result<Option<(String, f64)>, String>,
+) -> Vec<(f64, Heard)> {
     let events = tamer_audio::hear_clip(&audio.samples, start, mode);
-    events
+    let finished = |paused: &Utterance| match transcribe(paused) {
+        Ok(Some((text, _))) => ends_a_sentence(&text).then_some(scoring_seconds),
+        _ => None,
+    };
+    tamer_audio::take_turns(events, mode.turn_end_silence(), finished)
         .into_iter()
         .filter_map(|e| match e {
             CaptureEvent::Speech(VadEvent::SpeechStarted { onset, detected_at }) => {
@@ -39,7 +51,7 @@ pub(crate) fn capture(audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(
             }
             CaptureEvent::Speech(VadEvent::Utterance(u)) => Some((u.emitted_at, Heard::Closed(u))),
             // A pause changes when a value is ready, not what it is
-            // (`Utterance::value_ready_at`).
+            // (`Utterance::value_ready_at`), and where a turn ends (above).
             _ => None,
         })
         .collect()
@@ -136,30 +148,24 @@ impl RecordedSpeech {
         })
     }
 
-    /// Transcribes and scores a detected utterance, once per distinct utterance.
-    fn hear(&self, u: &Utterance) -> UtteranceEvent {
+    /// Transcribes and scores what the speech path hears of an utterance (at a pause or
+    /// its close), once per distinct utterance.
+    fn transcribe(&self, u: &Utterance) -> Result<Option<(String, f64)>, String> {
         let key = samples_key(u.heard_samples());
         let known = self.heard.lock().expect("not poisoned").get(&key).cloned();
-        let result = match known {
-            Some(known) => Ok(known),
-            None => {
-                let result = self
-                    .pipeline
-                    .lock()
-                    .expect("not poisoned")
-                    .feedback(u)
-                    .map(|f| f.map(|f| (f.transcript, f.score)))
-                    .map_err(|e| crate::error_text(&e));
-                if let Ok(known) = &result {
-                    self.heard
-                        .lock()
-                        .expect("not poisoned")
-                        .insert(key, known.clone());
-                }
-                result
-            }
-        };
-        utterance_event(result, u.onset, u.end)
+        if let Some(known) = known {
+            return Ok(known);
+        }
+        let heard = u.heard_samples();
+        let result = (self.pipeline.lock().expect("not poisoned"))
+            .feedback_for(heard, u.onset, u.end)
+            .map(|f| f.map(|f| (f.transcript, f.score)))
+            .map_err(|e| crate::error_text(&e));
+        if let Ok(known) = &result {
+            let mut cache = self.heard.lock().expect("not poisoned");
+            cache.insert(key, known.clone());
+        }
+        result
     }
 }
 
@@ -171,14 +177,18 @@ impl SpeechSeam for RecordedSpeech {
             .ok_or_else(|| format!("no recording of \"{}\"", phrase.text))?;
         let start = phrase.onset - self.lead;
         let mut inputs: Vec<(Micros, UtteranceEvent)> = Vec::new();
-        for (at, heard) in capture(audio, start, &self.mode) {
+        let heard = capture(audio, start, &self.mode, self.scoring_seconds, |u| {
+            self.transcribe(u)
+        });
+        for (at, heard) in heard {
             match heard {
                 Heard::Started(onset) => {
                     inputs.push((micros(at), UtteranceEvent::SpeechStarted { onset }));
                 }
                 Heard::Closed(u) => {
                     let ready = u.value_ready_at(self.scoring_seconds);
-                    inputs.push((micros(ready), self.hear(&u)));
+                    let event = utterance_event(self.transcribe(&u), u.onset, u.end);
+                    inputs.push((micros(ready), event));
                 }
             }
         }

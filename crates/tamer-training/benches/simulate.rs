@@ -38,6 +38,7 @@ fn bench(c: &mut Criterion) {
         close_seconds: 0.5,
         pause_report_seconds: Some(0.1),
         scoring_seconds: 0.3,
+        turn_end_seconds: Some(0.3),
     };
     let mut seam = || -> Result<Box<dyn SpeechSeam + Send>, String> {
         let scorer = tamer_sentiment::SentimentScorer::installed(&models)

@@ -49,15 +49,22 @@ pub struct SpeechTiming {
     pub pause_report_seconds: Option<f64>,
     /// Whisper and the sentiment model, begun at the pause (or the close).
     pub scoring_seconds: f64,
+    /// From the acoustic end, the least silence after which the turn ends as soon as the
+    /// transcript begun at the pause is ready (`tamer_audio::TurnTaker`; a phrase is a
+    /// finished sentence); `None`: the score waits for the close.
+    #[serde(default)]
+    pub turn_end_seconds: Option<f64>,
 }
 
 impl SpeechTiming {
-    /// From the acoustic end to the score: at the close, or when the transcription begun at
-    /// the pause finishes, whichever is later (the close's job is to make sure the speech
-    /// did not resume).
+    /// From the acoustic end to the score: when the transcription begun at the pause
+    /// finishes, at the turn's end or the close, whichever comes first (the wait makes sure
+    /// the speech did not resume).
     pub fn score_seconds(&self) -> f64 {
+        let wait =
+            (self.turn_end_seconds).map_or(self.close_seconds, |t| t.min(self.close_seconds));
         match self.pause_report_seconds {
-            Some(pause) => self.close_seconds.max(pause + self.scoring_seconds),
+            Some(pause) => wait.max(pause + self.scoring_seconds),
             None => self.close_seconds + self.scoring_seconds,
         }
     }
@@ -390,6 +397,7 @@ mod tests {
             close_seconds: 0.24,
             pause_report_seconds: None,
             scoring_seconds: 0.3,
+            turn_end_seconds: Some(0.3),
         };
         let mut seam = ModelledSpeech::new(Half, timing);
         let spoken = seam
@@ -422,17 +430,23 @@ mod tests {
     }
 
     /// Scoring begun at the pause hides behind the close when it is quicker than the
-    /// hangover, and shows past it when slower; without a pause it follows the close.
+    /// hangover, and shows past it when slower; without a pause it follows the close. A turn
+    /// that ends at the pause does not wait for the close.
     #[test]
     fn the_score_comes_at_the_close_or_when_scoring_begun_at_the_pause_ends() {
-        let timing = |pause, scoring_seconds| SpeechTiming {
+        let timing = |pause, scoring_seconds, turn_end_seconds| SpeechTiming {
             onset_report_seconds: 0.1,
             close_seconds: 0.5,
             pause_report_seconds: pause,
             scoring_seconds,
+            turn_end_seconds,
         };
-        assert!((timing(None, 0.3).score_seconds() - 0.8).abs() < 1e-12);
-        assert!((timing(Some(0.02), 0.3).score_seconds() - 0.5).abs() < 1e-12);
-        assert!((timing(Some(0.02), 0.6).score_seconds() - 0.62).abs() < 1e-12);
+        assert!((timing(None, 0.3, None).score_seconds() - 0.8).abs() < 1e-12);
+        assert!((timing(Some(0.02), 0.3, None).score_seconds() - 0.5).abs() < 1e-12);
+        assert!((timing(Some(0.02), 0.6, None).score_seconds() - 0.62).abs() < 1e-12);
+        // A turn ending after 0.3 s of silence: at 0.3 s, or when the scoring ends.
+        assert!((timing(Some(0.1), 0.1, Some(0.3)).score_seconds() - 0.3).abs() < 1e-12);
+        assert!((timing(Some(0.1), 0.3, Some(0.3)).score_seconds() - 0.4).abs() < 1e-12);
+        assert!((timing(Some(0.1), 0.6, Some(0.3)).score_seconds() - 0.7).abs() < 1e-12);
     }
 }

@@ -61,15 +61,16 @@ fn utterances(events: &[VadEvent]) -> Vec<&Utterance> {
         .iter()
         .filter_map(|e| match e {
             VadEvent::Utterance(u) => Some(u),
-            VadEvent::SpeechStarted { .. } | VadEvent::Paused(_) => None,
+            _ => None,
         })
         .collect()
 }
 
 /// Every SpeechStarted is followed by the Utterance with the same onset, and each SpeechStarted
 /// arrives within 150 ms of its onset (long before the utterance ends). Between them come the
-/// pauses the speech made, each after the last speech frame it follows; the utterance ends
-/// with the last of them (speech did not resume after it).
+/// pauses the speech made, each after the last speech frame it follows, and a resumption after
+/// each pause but the last; the utterance ends with the last pause (speech did not resume
+/// after it).
 fn check_pairing(events: &[VadEvent], file: &str) {
     let mut rest = events;
     while let Some((first, after)) = rest.split_first() {
@@ -78,21 +79,34 @@ fn check_pairing(events: &[VadEvent], file: &str) {
         };
         let pauses = after
             .iter()
-            .take_while(|e| matches!(e, VadEvent::Paused(_)))
+            .take_while(|e| matches!(e, VadEvent::Paused(_) | VadEvent::Resumed { .. }))
             .count();
         let Some(VadEvent::Utterance(u)) = after.get(pauses) else {
             panic!("{file}: no utterance after the pauses: {after:?}");
         };
-        for paused in &after[..pauses] {
-            let VadEvent::Paused(p) = paused else {
-                unreachable!("counted above")
-            };
-            assert_eq!(p.onset, *onset, "{file}");
-            assert!(
-                p.emitted_at > p.end && p.emitted_at <= u.emitted_at,
-                "{file}: {p:?}"
-            );
+        let mut paused_at = None;
+        for event in &after[..pauses] {
+            match event {
+                VadEvent::Paused(p) => {
+                    assert_eq!(paused_at, None, "{file}: two pauses without speech between");
+                    assert_eq!(p.onset, *onset, "{file}");
+                    assert!(
+                        p.emitted_at > p.end && p.emitted_at <= u.emitted_at,
+                        "{file}: {p:?}"
+                    );
+                    paused_at = Some(p.emitted_at);
+                }
+                VadEvent::Resumed { detected_at, .. } => {
+                    let at = paused_at.take().expect("a resumption follows a pause");
+                    assert!(*detected_at > at, "{file}: resumed before the pause");
+                }
+                _ => unreachable!("counted above"),
+            }
         }
+        assert!(
+            paused_at.is_some(),
+            "{file}: the utterance ends with a pause"
+        );
         if let Some(VadEvent::Paused(last)) = pauses.checked_sub(1).map(|i| &after[i]) {
             assert_eq!(
                 u.pause, last.pause,
