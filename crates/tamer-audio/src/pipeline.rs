@@ -64,7 +64,7 @@ impl CaptureEvent {
 }
 
 enum Segmenter {
-    Vad(VoiceActivityDetector),
+    Vad(Box<VoiceActivityDetector>),
     PushToTalk(PushToTalk),
 }
 
@@ -90,7 +90,7 @@ impl CapturePipeline {
     ) -> Result<Self, AudioError> {
         let segmenter = match mode {
             SegmentMode::Vad(c) => {
-                Segmenter::Vad(VoiceActivityDetector::new(c.clone(), start_time))
+                Segmenter::Vad(Box::new(VoiceActivityDetector::new(c.clone(), start_time)))
             }
             SegmentMode::PushToTalk(c) => {
                 Segmenter::PushToTalk(PushToTalk::new(c.clone(), start_time))
