@@ -246,9 +246,14 @@ mod tests {
         samples.extend(quiet(gap));
         samples.extend(tone(0.3));
         samples.extend(quiet(1.0));
+        detect(&samples)
+    }
+
+    /// The default detector's events for `samples`, from time 0.
+    fn detect(samples: &[f32]) -> Vec<CaptureEvent> {
         let mut vad = VoiceActivityDetector::new(VadConfig::default(), 0.0);
         let mut events = Vec::new();
-        vad.push(&samples, &mut events);
+        vad.push(samples, &mut events);
         vad.finish(&mut events);
         events.into_iter().map(CaptureEvent::Speech).collect()
     }
@@ -354,11 +359,7 @@ mod tests {
         let mut samples = quiet(1.0);
         samples.extend(tone(0.3));
         samples.extend(quiet(1.0));
-        let mut vad = VoiceActivityDetector::new(VadConfig::default(), 0.0);
-        let mut events = Vec::new();
-        vad.push(&samples, &mut events);
-        vad.finish(&mut events);
-        let detector: Vec<CaptureEvent> = events.into_iter().map(CaptureEvent::Speech).collect();
+        let detector = detect(&samples);
         let as_made = format!("{detector:?}");
         let ended = take_turns(copy(&detector), SILENCE, |_| Some(0.2));
         assert_eq!(closes(&ended).len(), 1);
