@@ -110,6 +110,10 @@ pub struct SimulateArgs {
     /// pause the voice detector reports (the headless study scripts' `scoring_seconds`).
     #[arg(long, default_value_t = 0.3)]
     scoring_seconds: f64,
+    /// Score every phrase at the voice detector's close (its hangover after the end), as
+    /// before a finished sentence ended its turn at the pause.
+    #[arg(long)]
+    wait_for_hangover: bool,
     /// Seconds per spoken word: how long the simulated speaker's phrases last.
     #[arg(long, default_value_t = 0.35)]
     seconds_per_word: f64,
@@ -468,7 +472,10 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     };
     let spoken = modality == Modality::Speech;
     let condition = channel_condition(args.condition, spoken);
-    let timing = tamer_study::modelled_speech_timing(args.scoring_seconds);
+    let mut timing = tamer_study::modelled_speech_timing(args.scoring_seconds);
+    if args.wait_for_hangover {
+        timing.turn_end_seconds = None;
+    }
     let mut groups = Vec::new();
     for (variant, learner, teacher) in variants {
         let mut config = SimulationConfig::preset(env, condition, person_model(&teacher)?);
@@ -547,11 +554,15 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             (None, Some(folder)) => PathBuf::from(&folder.dir),
             (None, None) => bail!("the phrase bank has no recordings: give --clips DIR"),
         };
+        let detector = tamer_audio::VadConfig {
+            end_turn_at_pause: !args.wait_for_hangover,
+            ..tamer_audio::VadConfig::default()
+        };
         let recorded = tamer_study::RecordedSpeech::load(
             &bank,
             &dir,
             pipeline,
-            tamer_study::MicrophoneMode::VoiceActivity.segment_mode(),
+            tamer_audio::SegmentMode::Vad(detector),
             args.scoring_seconds,
         )
         .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
@@ -890,11 +901,11 @@ fn print_text(header: &RunHeader, results: &[GroupResult]) {
                 "speech: modelled, {:?} scorer; heard {} s after the onset, scored {} s after the end",
                 speech.scorer,
                 t.onset_report_seconds,
-                t.close_seconds + t.scoring_seconds
+                t.score_seconds()
             ),
             SpeechPath::Recorded => println!(
                 "speech: recorded clips through the voice detector, Whisper and the sentiment \
-                 model; scored {} s after the detector closes",
+                 model, {} s of scoring from the pause the detector reports",
                 t.scoring_seconds
             ),
         }
