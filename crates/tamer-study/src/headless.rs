@@ -880,9 +880,8 @@ impl Runner<'_, '_> {
     }
 
     /// A recording played from block time `start` (seconds): what the session receives,
-    /// and when.
-    /// A recording heard from `start` on: the onsets at once and each utterance for
-    /// scoring at its close (a turn that ends at a pause closes `scoring_seconds` after it).
+    /// and when (the onsets at once, each utterance for scoring at its close; a turn that
+    /// ends at a pause closes `scoring_seconds` after it, or once its silence has passed).
     fn play(&mut self, audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(Micros, Due)> {
         let scoring_seconds = self.script.scoring_seconds;
         let heard = capture(audio, start, mode, scoring_seconds, |paused| {

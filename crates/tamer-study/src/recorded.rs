@@ -29,7 +29,8 @@ pub(crate) enum Heard {
 /// and returns what it reports when: the speech onset as soon as the detector is sure, and
 /// each finished utterance when the detector closes it, or, where `transcribe` makes a
 /// finished sentence of the utterance as it stood at a pause, `scoring_seconds` after that
-/// pause ([`tamer_audio::take_turns`]). With push-to-talk the participant holds the key for
+/// pause or once the detector's `end_turn_silence_s` has passed, whichever is later
+/// ([`tamer_audio::take_turns`]). With push-to-talk the participant holds the key for
 /// the whole recording.
 pub(crate) fn capture(
     audio: &Audio16k,
