@@ -75,13 +75,8 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
             .context("the capture thread stopped")?;
         // What arrived while the last utterance was transcribed: a pause followed by later
         // speech events is stale, so only the newest is transcribed ahead of its close.
-        for event in std::iter::once(first).chain(microphone.events().try_iter()) {
-            match event {
-                CaptureEvent::Speech(speech) => turns.push(speech, &mut turn_events),
-                CaptureEvent::Level(_) => {}
-                CaptureEvent::DeviceLost(error) => return Err(error.into()),
-            }
-        }
+        let arrived = std::iter::once(first).chain(microphone.events().try_iter());
+        into_turns(arrived, &mut turns, &mut turn_events)?;
         turn_events.extend(turns.poll(clock()));
         let newest = turn_events.len().checked_sub(1);
         for (i, event) in std::mem::take(&mut turn_events).into_iter().enumerate() {
@@ -94,15 +89,8 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
                     if let Ok(Some(heard)) = pipeline.speculate(&paused)
                         && heard.ends_turn()
                     {
-                        for event in microphone.events().try_iter() {
-                            match event {
-                                CaptureEvent::Speech(speech) => {
-                                    turns.push(speech, &mut turn_events)
-                                }
-                                CaptureEvent::Level(_) => {}
-                                CaptureEvent::DeviceLost(error) => return Err(error.into()),
-                            }
-                        }
+                        let queued = microphone.events().try_iter();
+                        into_turns(queued, &mut turns, &mut turn_events)?;
                         if let Some(VadEvent::Utterance(utterance)) =
                             turns.end_turn(&paused, clock())
                         {
@@ -117,6 +105,23 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
             }
         }
     }
+}
+
+/// Passes the microphone's speech events through `turns` into `out`; a lost device ends
+/// listening.
+fn into_turns(
+    events: impl Iterator<Item = CaptureEvent>,
+    turns: &mut TurnTaker,
+    out: &mut Vec<VadEvent>,
+) -> anyhow::Result<()> {
+    for event in events {
+        match event {
+            CaptureEvent::Speech(speech) => turns.push(speech, out),
+            CaptureEvent::Level(_) => {}
+            CaptureEvent::DeviceLost(error) => return Err(error.into()),
+        }
+    }
+    Ok(())
 }
 
 /// Prints one utterance's feedback, and with the live `clock` how long after the speech's

@@ -198,8 +198,8 @@ struct Delivered {
 /// measured wall-clock time. With `speculate`, each pause is transcribed ahead of the close
 /// (a pause with a later event already waiting is skipped, as the study skips it), and with
 /// `end_turns` (the least silence) as well, a finished sentence ends its turn when its
-/// transcript is ready and that silence has passed ([`tamer_audio::take_turns`]). A close takes the value computed at its pause, or is
-/// transcribed when the worker is free.
+/// transcript is ready and that silence has passed ([`tamer_audio::take_turns`]). A close
+/// takes the value computed at its pause, or is transcribed when the worker is free.
 fn deliver(
     pipeline: &mut SpeechPipeline,
     events: &[VadEvent],

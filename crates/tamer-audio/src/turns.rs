@@ -173,9 +173,9 @@ impl TurnTaker {
 /// The capture events of a recording with turns ended where `judge` says, on the virtual
 /// clock: `judge` sees each pause's utterance as the speech path would (it transcribes at
 /// every pause, whether or not turns may end) and returns how many seconds after the pause
-/// the speech path found it a finished turn, or `None` when it did not. The turn ends then, or once `silence` has passed since the speech, unless speech
-/// resumed first; with `silence` `None`, turns wait for the close. Events keep their time
-/// order.
+/// the speech path found it a finished turn, or `None` when it did not. The turn ends then,
+/// or once `silence` has passed since the speech, unless speech resumed first; with
+/// `silence` `None`, turns wait for the close. Events keep their time order.
 pub fn take_turns(
     events: impl IntoIterator<Item = CaptureEvent>,
     silence: Option<f64>,
@@ -280,7 +280,7 @@ mod tests {
     /// than the 0.5 s hangover), pausing at 1.42 s and resuming at 1.70 s (heard at 1.72 s).
     /// A transcript that takes 0.2 s ends the first turn at 1.62 s, before the speech
     /// resumes: two turns, the first closed at 1.62 s with the 0.67 s heard up to its pause,
-    /// the second starting at 1.70 s and closed 0.2 s after its own pause (2.12 s). A
+    /// the second starting at 1.70 s and closed 0.2 s after its own pause at 2.12 s. A
     /// transcript of the first pause that takes 0.35 s comes back after the speech resumed,
     /// and the detector's one utterance stands.
     #[test]
