@@ -12,9 +12,11 @@
 //!   decoder loop, and audio past `audio_ctx / 50` s is dropped, so the default is a fixed 512
 //!   (10.24 s) for every utterance that fits with half a second to spare, else the full context;
 //! - [`FEEDBACK_PROMPT`] as the initial prompt (the words are feedback to a robot);
-//! - a guard against runaway decoding: at most `40 + 8 x seconds` text tokens (more than the
-//!   32 that the entropy check needs, so a loop is caught and re-decoded first) and a wall-clock
-//!   limit ([`TranscriberConfig::max_decode`]); either ends in [`SpeechError::Runaway`].
+//! - a guard against runaway decoding: a sentence decoded twice back to back ends the decode
+//!   there (the loop tiny.en falls into on short clips,
+//!   "Perfect. Perfect. ...", which [`spoken_words`] would collapse to one anyway), at most
+//!   `40 + 8 x seconds` text tokens and a wall-clock limit
+//!   ([`TranscriberConfig::max_decode`]); the last two end in [`SpeechError::Runaway`].
 use std::ffi::c_void;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -22,6 +24,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 use tamer_models::ModelsDir;
+use whisper_rs::whisper_rs_sys::{whisper_context, whisper_state, whisper_token_data};
 use whisper_rs::{
     FullParams, SamplingStrategy, WhisperContext, WhisperContextParameters, WhisperState,
 };
@@ -332,6 +335,7 @@ pub struct Transcriber {
     _context: WhisperContext,
     config: TranscriberConfig,
     eot: i32,
+    repeat_guard: RepeatGuard,
     path: PathBuf,
 }
 
@@ -352,6 +356,77 @@ unsafe extern "C" fn past_deadline(user_data: *mut c_void) -> bool {
     // whole `full` call that this callback is registered for.
     let deadline = unsafe { &*(user_data as *const Deadline) };
     Instant::now() >= deadline.0
+}
+
+/// What the logits filter needs to end a decode that repeats a sentence: which tokens end
+/// a sentence, and the end-of-text token to force.
+#[derive(Debug)]
+struct RepeatGuard {
+    /// Indexed by token id, the whole vocabulary: whether the token's text ends with `.`,
+    /// `!` or `?`.
+    ends_sentence: Vec<bool>,
+    eot: i32,
+}
+
+impl RepeatGuard {
+    fn new(context: &WhisperContext) -> Self {
+        let eot = context.token_eot();
+        let ends_sentence = (0..context.n_vocab())
+            .map(|id| {
+                id < eot
+                    && context.token_to_bytes(id).is_ok_and(|bytes| {
+                        matches!(bytes.trim_ascii_end().last(), Some(b'.' | b'!' | b'?'))
+                    })
+            })
+            .collect();
+        Self { ends_sentence, eot }
+    }
+}
+
+/// Whether the decoded tokens `ids` end with a sentence said twice back to back: the last
+/// `n` tokens equal the `n` before them, they end a sentence, and the first copy starts
+/// one (at the start of the text or after a sentence's end). A speaker's "good, good" is
+/// not a sentence repeated; "Left. Left." is, and [`spoken_words`] keeps it once.
+fn ends_with_repeated_sentence(ids: &[i32], ends_sentence: impl Fn(i32) -> bool) -> bool {
+    let total = ids.len();
+    (1..=total / 2).any(|n| {
+        let first = total - 2 * n;
+        ends_sentence(ids[total - 1])
+            && (first == 0 || ends_sentence(ids[first - 1]))
+            && ids[first..total - n] == ids[total - n..]
+    })
+}
+
+/// whisper.cpp's logits filter: once the text so far ends with a repeated sentence, only
+/// the end of text may follow.
+unsafe extern "C" fn end_repeated_sentence(
+    _context: *mut whisper_context,
+    _state: *mut whisper_state,
+    tokens: *const whisper_token_data,
+    n_tokens: std::os::raw::c_int,
+    logits: *mut f32,
+    user_data: *mut c_void,
+) {
+    // SAFETY: `user_data` points at the transcriber's `RepeatGuard`, which outlives the
+    // `full` call; whisper.cpp passes its decoded tokens and one logit per vocabulary token
+    // (it asserts that the logits number the vocabulary), which the guard's table numbers.
+    let guard = unsafe { &*(user_data as *const RepeatGuard) };
+    let tokens = match usize::try_from(n_tokens) {
+        Ok(n) if n > 0 && !tokens.is_null() => unsafe { std::slice::from_raw_parts(tokens, n) },
+        _ => return,
+    };
+    let ids: Vec<i32> = tokens.iter().map(|token| token.id).collect();
+    let ends_sentence =
+        |id: i32| usize::try_from(id).is_ok_and(|i| guard.ends_sentence.get(i) == Some(&true));
+    if !ends_with_repeated_sentence(&ids, ends_sentence) {
+        return;
+    }
+    let logits = unsafe { std::slice::from_raw_parts_mut(logits, guard.ends_sentence.len()) };
+    for (id, logit) in logits.iter_mut().enumerate() {
+        if id != guard.eot as usize {
+            *logit = f32::NEG_INFINITY;
+        }
+    }
 }
 
 impl Transcriber {
@@ -402,11 +477,13 @@ impl Transcriber {
             })?;
         whisper_log::clear();
         let eot = context.token_eot();
+        let repeat_guard = RepeatGuard::new(&context);
         Ok(Self {
             state,
             _context: context,
             config,
             eot,
+            repeat_guard,
             path,
         })
     }
@@ -462,6 +539,14 @@ impl Transcriber {
         unsafe {
             params.set_abort_callback(Some(past_deadline));
             params.set_abort_callback_user_data(&deadline as *const Deadline as *mut c_void);
+        }
+        // SAFETY: `end_repeated_sentence` only reads the guard, owned by `self`, which
+        // outlives the `full` call, and writes the logits whisper.cpp hands it.
+        unsafe {
+            params.set_filter_logits_callback(Some(end_repeated_sentence));
+            params.set_filter_logits_callback_user_data(
+                &self.repeat_guard as *const RepeatGuard as *mut c_void,
+            );
         }
 
         whisper_log::clear();
@@ -538,6 +623,22 @@ mod tests {
             audio_ctx: 512,
             seconds: 0.1,
         }
+    }
+
+    #[test]
+    fn a_sentence_said_twice_ends_the_decode_and_a_repeated_word_does_not() {
+        // Token ids standing for text: 1 " Perfect", 2 ".", 3 " good", 4 ",", 5 " move".
+        let ends = |id: i32| id == 2;
+        assert!(ends_with_repeated_sentence(&[1, 2, 1, 2], ends));
+        assert!(ends_with_repeated_sentence(&[3, 5, 2, 1, 2, 1, 2], ends));
+        assert!(ends_with_repeated_sentence(&[3, 5, 2, 3, 5, 2], ends));
+        // Not yet a whole sentence again, and a word repeated inside one sentence.
+        assert!(!ends_with_repeated_sentence(&[1, 2, 1], ends));
+        assert!(!ends_with_repeated_sentence(&[3, 4, 3, 4, 3, 2], ends));
+        // The first copy must start a sentence: "good move. move." is not a repeat.
+        assert!(!ends_with_repeated_sentence(&[3, 5, 2, 5, 2], ends));
+        assert!(!ends_with_repeated_sentence(&[], ends));
+        assert!(!ends_with_repeated_sentence(&[2], ends));
     }
 
     #[test]
