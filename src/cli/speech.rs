@@ -39,8 +39,8 @@ pub struct WhisperArgs {
     /// are the fastest while nothing else runs and stall when another program is busy.
     #[arg(long, default_value_t = TranscriberConfig::for_spare_cores().threads)]
     pub threads: usize,
-    /// Encoder context in frames of 20 ms: a number (at least 512 recommended) or `full`.
-    #[arg(long, default_value = "512", value_parser = parse_audio_ctx)]
+    /// Encoder context in frames of 20 ms: a number (at least 384 recommended) or `full`.
+    #[arg(long, default_value = "384", value_parser = parse_audio_ctx)]
     pub audio_ctx: AudioContext,
     /// Transcribe without the initial prompt that says the words are feedback to a robot.
     #[arg(long)]

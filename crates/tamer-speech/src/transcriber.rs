@@ -8,9 +8,10 @@
 //!   log-probability below -1 on a clip that is not silent, and re-decodes it at temperature
 //!   0.2, 0.4, ... (the encoder is not rerun). Most utterances pass at temperature 0;
 //! - `audio_ctx` ([`AudioContext`]): the encoder normally runs on 30 s (1500 frames) however
-//!   short the clip. A fixed, smaller context is 3-4x faster; sizing it to the clip makes the
-//!   decoder loop, and audio past `audio_ctx / 50` s is dropped, so the default is a fixed 512
-//!   (10.24 s) for every utterance that fits with half a second to spare, else the full context;
+//!   short the clip. A fixed, smaller context is several times faster; sizing it to the clip
+//!   makes the decoder loop, and audio past `audio_ctx / 50` s is dropped, so the default is a
+//!   fixed 384 (7.68 s) for every utterance that fits with half a second to spare, 512 for
+//!   one that fits that, else the full context;
 //! - [`FEEDBACK_PROMPT`] as the initial prompt (the words are feedback to a robot);
 //! - a guard against runaway decoding: a sentence decoded twice back to back ends the decode
 //!   there (the loop tiny.en falls into on short clips,
@@ -51,21 +52,32 @@ pub const FEEDBACK_PROMPT: &str = "Spoken feedback to a robot that is learning a
 pub enum AudioContext {
     /// Always 1500 frames (30 s): the reference, 3-4x slower.
     Full,
-    /// This many frames when the utterance fits with 0.5 s to spare, else the full context.
+    /// This many frames when the utterance fits with 0.5 s to spare, else
+    /// [`LONG_UTTERANCE_AUDIO_CTX`] where that fits, else the full context.
     Fixed(u32),
 }
 
+/// The context of an utterance too long for a smaller fixed one, before the full 30 s: the
+/// full context is 3-4x slower, and on quiet noise it writes fluent sentences that no
+/// hallucination test catches.
+pub const LONG_UTTERANCE_AUDIO_CTX: u32 = 512;
+
 impl AudioContext {
-    /// The default: a fixed 512 frames, the smallest value that decoded without loops.
-    pub const DEFAULT: Self = Self::Fixed(512);
+    /// The default: a fixed 384 frames. Smaller contexts lose words (RESULTS.md); below 512
+    /// the decoder also loops on short clips unless the repeated-sentence guard stops it.
+    pub const DEFAULT: Self = Self::Fixed(384);
 
     /// The frames to run for an utterance of `seconds`.
     pub fn frames_for(self, seconds: f64) -> u32 {
         match self {
             Self::Full => FULL_AUDIO_CTX,
             Self::Fixed(frames) => {
-                if (seconds + 0.5) * FRAMES_PER_SECOND <= frames as f64 {
-                    frames.min(FULL_AUDIO_CTX)
+                let fits = |frames: u32| (seconds + 0.5) * FRAMES_PER_SECOND <= frames as f64;
+                let frames = frames.min(FULL_AUDIO_CTX);
+                if fits(frames) {
+                    frames
+                } else if frames < LONG_UTTERANCE_AUDIO_CTX && fits(LONG_UTTERANCE_AUDIO_CTX) {
+                    LONG_UTTERANCE_AUDIO_CTX
                 } else {
                     FULL_AUDIO_CTX
                 }
@@ -677,10 +689,15 @@ mod tests {
 
     #[test]
     fn fixed_context_covers_the_clip_or_falls_back_to_full() {
-        // 512 frames = 10.24 s; a clip fits while (s + 0.5) * 50 <= 512, i.e. up to 9.74 s.
-        assert_eq!(AudioContext::DEFAULT.frames_for(1.0), 512);
+        // 384 frames = 7.68 s; a clip fits while (s + 0.5) * 50 <= 384, i.e. up to 7.18 s.
+        assert_eq!(AudioContext::DEFAULT.frames_for(1.0), 384);
+        assert_eq!(AudioContext::DEFAULT.frames_for(7.1), 384);
+        // Longer, 512 frames up to 9.74 s, then the full 1500.
+        assert_eq!(AudioContext::DEFAULT.frames_for(7.2), 512);
         assert_eq!(AudioContext::DEFAULT.frames_for(9.7), 512);
         assert_eq!(AudioContext::DEFAULT.frames_for(9.8), 1500);
+        assert_eq!(AudioContext::Fixed(1000).frames_for(9.8), 1000);
+        assert_eq!(AudioContext::Fixed(1000).frames_for(19.6), 1500);
         assert_eq!(AudioContext::Full.frames_for(1.0), 1500);
         assert_eq!(AudioContext::Fixed(4000).frames_for(1.0), 1500);
     }
