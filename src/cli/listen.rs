@@ -5,7 +5,9 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
-use tamer_audio::{CaptureEvent, Clock, MicConfig, Microphone, SegmentMode, TurnTaker, VadEvent};
+use tamer_audio::{
+    AtPause, CaptureEvent, Clock, MicConfig, Microphone, SegmentMode, TurnTaker, VadEvent,
+};
 use tamer_models::ModelsDir;
 use tamer_speech::{SpeechError, SpeechPipeline, SpokenFeedback};
 
@@ -41,14 +43,28 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.replay {
         // Turns end where the transcript begun at a pause is a finished sentence, as long
         // after the pause as that transcription took, as they would live.
+        // A close takes the value found at its pause; a failure there is retried at it.
         let replay = tamer_audio::replay_wav(path, 0.0, &mode)?;
         let turns = tamer_audio::take_turns(replay, mode.turn_end_silence(), |paused| {
-            let heard = pipeline.speculate(paused).ok().flatten();
-            heard.filter(SpokenFeedback::ends_turn).map(|f| f.latency)
+            let heard = paused.heard_samples();
+            let value = pipeline
+                .feedback_for(heard, paused.onset, paused.end)
+                .ok()?;
+            let ends_turn_after = (value.as_ref())
+                .filter(|f| f.ends_turn())
+                .map(|f| f.latency);
+            Some(AtPause {
+                value,
+                ends_turn_after,
+            })
         });
-        for event in turns {
-            if let Some(VadEvent::Utterance(utterance)) = event.into_speech() {
-                handle(&mut pipeline, &utterance, args.json, None)?;
+        for turned in turns {
+            if let Some(VadEvent::Utterance(utterance)) = turned.event.into_speech() {
+                let value = match turned.at_pause {
+                    Some(value) => Ok(value),
+                    None => pipeline.feedback(&utterance),
+                };
+                report(value, &utterance, args.json, None)?;
             }
         }
         return Ok(());
@@ -94,12 +110,22 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
                         if let Some(VadEvent::Utterance(utterance)) =
                             turns.end_turn(&paused, clock())
                         {
-                            handle(&mut pipeline, &utterance, args.json, Some(&clock))?;
+                            report(
+                                pipeline.feedback(&utterance),
+                                &utterance,
+                                args.json,
+                                Some(&clock),
+                            )?;
                         }
                     }
                 }
                 VadEvent::Utterance(utterance) => {
-                    handle(&mut pipeline, &utterance, args.json, Some(&clock))?;
+                    report(
+                        pipeline.feedback(&utterance),
+                        &utterance,
+                        args.json,
+                        Some(&clock),
+                    )?;
                 }
                 VadEvent::Paused(_) | VadEvent::Resumed { .. } => {}
             }
@@ -126,13 +152,13 @@ fn into_turns(
 
 /// Prints one utterance's feedback, and with the live `clock` how long after the speech's
 /// end it was ready; a runaway decode is reported and skipped.
-fn handle(
-    pipeline: &mut SpeechPipeline,
+fn report(
+    value: Result<Option<SpokenFeedback>, SpeechError>,
     utterance: &tamer_audio::Utterance,
     json: bool,
     clock: Option<&Clock>,
 ) -> anyhow::Result<()> {
-    match pipeline.feedback(utterance) {
+    match value {
         Ok(Some(feedback)) => {
             let after_end = clock.map(|now| now() - feedback.end);
             print_feedback(&feedback, after_end, json);

@@ -23,10 +23,10 @@ use clap::{Args, Subcommand};
 use serde::Deserialize;
 use std::time::Instant;
 
-use tamer_audio::{CaptureEvent, SegmentMode, VadConfig, VadEvent};
+use tamer_audio::{AtPause, CaptureEvent, SegmentMode, VadConfig, VadEvent};
 use tamer_models::ModelsDir;
 use tamer_speech::wer;
-use tamer_speech::{AudioContext, SpeechPipeline, SpokenFeedback, TranscriberConfig};
+use tamer_speech::{AudioContext, SpeechPipeline, TranscriberConfig};
 use tamer_teacher::PhraseBank;
 
 /// Options every command that runs Whisper takes.
@@ -179,10 +179,6 @@ fn detector_events(samples: &[f32], detector: &VadConfig) -> Vec<VadEvent> {
         .collect()
 }
 
-/// A value computed at a pause: the pause's time, the turn's onset, the value, and when the
-/// worker had it.
-type Speculated = (f64, f64, Option<SpokenFeedback>, f64);
-
 /// What one speech worker delivers for a clip's detector events.
 struct Delivered {
     texts: Vec<String>,
@@ -207,10 +203,11 @@ fn deliver(
     end_turns: Option<f64>,
 ) -> anyhow::Result<Delivered> {
     let mut free = f64::NEG_INFINITY;
-    let mut speculated: Vec<Speculated> = Vec::new();
+    let mut speculated = 0;
     let mut failure = None;
     let next_event_after = |t: f64| (events.iter().map(VadEvent::emitted_at)).find(|&e| e > t);
     let raw = events.iter().cloned().map(CaptureEvent::Speech);
+    // Each pause's value, with the virtual time it was ready.
     let turns = tamer_audio::take_turns(raw, end_turns, |paused| {
         let begin = free.max(paused.emitted_at);
         let stale = next_event_after(paused.emitted_at).is_some_and(|next| next <= begin);
@@ -218,16 +215,20 @@ fn deliver(
             return None;
         }
         let timer = Instant::now();
+        let heard = paused.heard_samples();
         let value = pipeline
-            .speculate(paused)
+            .feedback_for(heard, paused.onset, paused.end)
             .map_err(|e| failure = Some(e))
             .ok()?;
         free = begin + timer.elapsed().as_secs_f64();
-        let at = paused.pause.map_or(paused.emitted_at, |p| p.at);
-        speculated.push((at, paused.onset, value.clone(), free));
-        value
-            .filter(SpokenFeedback::ends_turn)
-            .map(|_| free - paused.emitted_at)
+        speculated += 1;
+        let ends_turn_after = (value.as_ref())
+            .filter(|v| v.ends_turn())
+            .map(|_| free - paused.emitted_at);
+        Some(AtPause {
+            value: (value, free),
+            ends_turn_after,
+        })
     });
     if let Some(e) = failure {
         return Err(e.into());
@@ -235,20 +236,20 @@ fn deliver(
     let mut out = Delivered {
         texts: Vec::new(),
         compute: Vec::new(),
-        speculated: speculated.len(),
+        speculated,
         closed: 0,
         last: None,
     };
-    for utterance in turns.into_iter().filter_map(|e| match e.into_speech() {
-        Some(VadEvent::Utterance(u)) => Some(u),
-        _ => None,
-    }) {
+    for (utterance, at_pause) in turns
+        .into_iter()
+        .filter_map(|t| match t.event.into_speech() {
+            Some(VadEvent::Utterance(u)) => Some((u, t.at_pause)),
+            _ => None,
+        })
+    {
         out.closed += 1;
-        let at_pause = (speculated.iter()).find(|(at, onset, ..)| {
-            *onset == utterance.onset && utterance.pause.is_some_and(|p| p.at == *at)
-        });
         let (value, ready) = match at_pause {
-            Some((.., value, ready)) => (value.clone(), ready.max(utterance.emitted_at)),
+            Some((value, ready)) => (value, ready.max(utterance.emitted_at)),
             None => {
                 let begin = free.max(utterance.emitted_at);
                 let timer = Instant::now();

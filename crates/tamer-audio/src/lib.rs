@@ -57,7 +57,7 @@ pub use pipeline::{CaptureEvent, CapturePipeline, LEVEL_INTERVAL_S, SegmentMode}
 pub use playback::Speaker;
 pub use ptt::{HISTORY_S, PushToTalk, PushToTalkConfig};
 pub use replay::{Replay, hear_clip, replay_wav};
-pub use turns::{TurnTaker, take_turns};
+pub use turns::{AtPause, TurnTaker, Turned, take_turns};
 pub use vad::{Pause, Utterance, VadConfig, VadEvent, VoiceActivityDetector};
 pub use wav::{Audio16k, load_wav, wav_bytes};
 

@@ -170,19 +170,42 @@ impl TurnTaker {
     }
 }
 
+/// What the speech path made of an utterance at a pause, for [`take_turns`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct AtPause<J> {
+    /// The value found (a transcript, a score): the close at this pause carries it
+    /// ([`Turned::at_pause`]), so that nothing computes it again.
+    pub value: J,
+    /// Seconds after the pause that the value was ready and found to end the turn; `None`:
+    /// the turn goes on.
+    pub ends_turn_after: Option<f64>,
+}
+
+/// An event of [`take_turns`]: a capture event, and for the close of an utterance at a pause
+/// that the speech path judged, the value it found there.
+#[derive(Debug)]
+pub struct Turned<J> {
+    /// The event, rewritten into turns.
+    pub event: CaptureEvent,
+    /// For a [`VadEvent::Utterance`] whose samples end at a pause the judge returned a value
+    /// for (the pause its turn ended at, or the detector's last pause before its close):
+    /// that value.
+    pub at_pause: Option<J>,
+}
+
 /// The capture events of a recording with turns ended where `judge` says, on the virtual
 /// clock: `judge` sees each pause's utterance as the speech path would (it transcribes at
-/// every pause, whether or not turns may end) and returns how many seconds after the pause
-/// the speech path found it a finished turn, or `None` when it did not. The turn ends then,
-/// or once `silence` has passed since the speech, unless speech resumed first; with
-/// `silence` `None`, turns wait for the close. Events keep their time order.
-pub fn take_turns(
+/// every pause, whether or not turns may end) and returns what it found there, if anything
+/// ([`AtPause`]). A turn ends when its value ends it, or once `silence` has passed since
+/// the speech, unless speech resumed first; with `silence` `None`, turns wait for the close.
+/// Each close carries the value judged at its pause. Events keep their time order.
+pub fn take_turns<J: Clone>(
     events: impl IntoIterator<Item = CaptureEvent>,
     silence: Option<f64>,
-    mut judge: impl FnMut(&Utterance) -> Option<f64>,
-) -> Vec<CaptureEvent> {
+    mut judge: impl FnMut(&Utterance) -> Option<AtPause<J>>,
+) -> Vec<Turned<J>> {
     let mut taker = TurnTaker::new(silence);
-    let mut out = Vec::new();
+    let mut out = Values::default();
     let mut turned = Vec::new();
     let mut decision: Option<(f64, Utterance)> = None;
     for event in events {
@@ -192,29 +215,70 @@ pub fn take_turns(
             CaptureEvent::DeviceLost(_) => f64::INFINITY,
         };
         if let Some((at, paused)) = decision.take_if(|(at, _)| *at < time) {
-            out.extend(taker.end_turn(&paused, at).map(CaptureEvent::Speech));
+            out.extend(taker.end_turn(&paused, at));
         }
         let CaptureEvent::Speech(speech) = event else {
-            out.extend(taker.poll_before(time).map(CaptureEvent::Speech));
-            out.push(event);
+            out.extend(taker.poll_before(time));
+            out.events.push(Turned {
+                event,
+                at_pause: None,
+            });
             continue;
         };
         taker.push(speech, &mut turned);
         for e in turned.drain(..) {
             if let VadEvent::Paused(paused) = &e
-                && let Some(after) = judge(paused)
-                && silence.is_some()
+                && let Some(found) = judge(paused)
             {
-                decision = Some((paused.emitted_at + after.max(0.0), paused.clone()));
+                if let (Some(after), Some(_)) = (found.ends_turn_after, silence) {
+                    decision = Some((paused.emitted_at + after.max(0.0), paused.clone()));
+                }
+                out.judged = (paused.pause).map(|p| (paused.onset, p.at, found.value));
             }
-            out.push(CaptureEvent::Speech(e));
+            out.extend(Some(e));
         }
     }
     if let Some((at, paused)) = decision {
-        out.extend(taker.end_turn(&paused, at).map(CaptureEvent::Speech));
+        out.extend(taker.end_turn(&paused, at));
     }
-    out.extend(taker.poll(f64::INFINITY).map(CaptureEvent::Speech));
-    out
+    out.extend(taker.poll(f64::INFINITY));
+    out.events
+}
+
+/// [`take_turns`]'s output as it grows, and the latest value judged at a pause.
+struct Values<J> {
+    events: Vec<Turned<J>>,
+    /// The turn's onset, the pause's time and the value judged there.
+    judged: Option<(f64, f64, J)>,
+}
+
+impl<J> Default for Values<J> {
+    fn default() -> Self {
+        Self {
+            events: Vec::new(),
+            judged: None,
+        }
+    }
+}
+
+impl<J: Clone> Values<J> {
+    /// Appends speech events; a close at the judged pause carries its value.
+    fn extend(&mut self, events: impl IntoIterator<Item = VadEvent>) {
+        for event in events {
+            let at_pause = match (&event, &self.judged) {
+                (VadEvent::Utterance(u), Some((onset, at, value)))
+                    if u.onset == *onset && u.pause.is_some_and(|p| p.at == *at) =>
+                {
+                    Some(value.clone())
+                }
+                _ => None,
+            };
+            self.events.push(Turned {
+                event: CaptureEvent::Speech(event),
+                at_pause,
+            });
+        }
+    }
 }
 
 #[cfg(test)]
@@ -237,6 +301,66 @@ mod tests {
         (0..n)
             .map(|i| if i % 2 == 0 { 0.001 } else { -0.001 })
             .collect()
+    }
+
+    /// [`take_turns`]'s events where the judge finds a value at every pause and `ends` says
+    /// after how long it ends the turn.
+    fn turned(
+        events: Vec<CaptureEvent>,
+        silence: Option<f64>,
+        ends: impl Fn(&Utterance) -> Option<f64>,
+    ) -> Vec<CaptureEvent> {
+        let judge = |u: &Utterance| {
+            Some(AtPause {
+                value: (),
+                ends_turn_after: ends(u),
+            })
+        };
+        (take_turns(events, silence, judge).into_iter())
+            .map(|t| t.event)
+            .collect()
+    }
+
+    /// Each close carries the value judged at its pause: with bursts 0.4 s apart and a
+    /// 0.2 s transcript, the two turns carry their own pauses' values (judged at 1.42 s and
+    /// 2.12 s, as above); where the first pause's transcript comes too late to end the turn
+    /// and the second is not judged, the detector's one close carries nothing, since the
+    /// value judged at 1.42 s is not of the samples it closes with.
+    #[test]
+    fn each_close_carries_the_value_judged_at_its_pause() {
+        let values = |events: Vec<Turned<f64>>| -> Vec<Option<f64>> {
+            (events.into_iter())
+                .filter(|t| matches!(t.event, CaptureEvent::Speech(VadEvent::Utterance(_))))
+                .map(|t| t.at_pause)
+                .collect()
+        };
+        let judged_at = |u: &Utterance| u.pause.unwrap().at;
+        let split = take_turns(two_bursts(0.4), SILENCE, |u| {
+            Some(AtPause {
+                value: judged_at(u),
+                ends_turn_after: Some(0.2),
+            })
+        });
+        let carried = values(split);
+        assert_eq!(carried.len(), 2);
+        assert!((carried[0].unwrap() - 1.42).abs() < 1e-9, "{carried:?}");
+        assert!((carried[1].unwrap() - 2.12).abs() < 1e-9, "{carried:?}");
+        let late = take_turns(two_bursts(0.4), SILENCE, |u| {
+            (judged_at(u) < 1.5).then(|| AtPause {
+                value: judged_at(u),
+                ends_turn_after: Some(0.35),
+            })
+        });
+        assert_eq!(values(late), [None]);
+        // Not judged to end the turn: the detector's close carries its last pause's value.
+        let waiting = take_turns(two_bursts(0.4), SILENCE, |u| {
+            Some(AtPause {
+                value: judged_at(u),
+                ends_turn_after: None,
+            })
+        });
+        let carried = values(waiting);
+        assert!((carried[0].unwrap() - 2.12).abs() < 1e-9, "{carried:?}");
     }
 
     /// 1 s quiet, 0.3 s tone, `gap` s quiet, 0.3 s tone, 1 s quiet, through the detector.
@@ -285,7 +409,7 @@ mod tests {
     /// and the detector's one utterance stands.
     #[test]
     fn a_turn_ends_at_a_pause_unless_speech_resumes_first() {
-        let split = take_turns(two_bursts(0.4), SILENCE, |_| Some(0.2));
+        let split = turned(two_bursts(0.4), SILENCE, |_| Some(0.2));
         let kinds: Vec<String> = (speech(&split).iter())
             .map(|e| {
                 format!("{e:?}")
@@ -324,7 +448,7 @@ mod tests {
         assert!((turns[1].samples.len() as f64 / 16_000.0 - 0.7).abs() < 1e-9);
         assert!((turns[1].start - (turns[0].start + 0.67)).abs() < 1e-9);
 
-        let late = take_turns(two_bursts(0.4), SILENCE, |u| {
+        let late = turned(two_bursts(0.4), SILENCE, |u| {
             (u.pause.unwrap().at < 1.5).then_some(0.35)
         });
         assert_eq!(closes(&late).len(), 1);
@@ -337,11 +461,11 @@ mod tests {
     /// (heard at 1.57 s) before the silence is up, and the detector's one utterance stands.
     #[test]
     fn a_turn_waits_for_the_least_silence_however_fast_its_transcript() {
-        let split = take_turns(two_bursts(0.4), SILENCE, |_| Some(0.05));
+        let split = turned(two_bursts(0.4), SILENCE, |_| Some(0.05));
         let turns = closes(&split);
         assert_eq!(turns.len(), 2, "{split:?}");
         assert!((turns[0].emitted_at - 1.62).abs() < 1e-9, "{:?}", turns[0]);
-        let comma = take_turns(two_bursts(0.25), SILENCE, |u| {
+        let comma = turned(two_bursts(0.25), SILENCE, |u| {
             (u.pause.unwrap().at < 1.5).then_some(0.05)
         });
         assert_eq!(closes(&comma).len(), 1, "{comma:?}");
@@ -361,13 +485,13 @@ mod tests {
         samples.extend(quiet(1.0));
         let detector = detect(&samples);
         let as_made = format!("{detector:?}");
-        let ended = take_turns(copy(&detector), SILENCE, |_| Some(0.2));
+        let ended = turned(copy(&detector), SILENCE, |_| Some(0.2));
         assert_eq!(closes(&ended).len(), 1);
         assert!((closes(&ended)[0].emitted_at - 1.62).abs() < 1e-9);
         assert!((closes(&detector)[0].emitted_at - 1.82).abs() < 1e-9);
-        let waiting = take_turns(copy(&detector), SILENCE, |_| None);
+        let waiting = turned(copy(&detector), SILENCE, |_| None);
         assert_eq!(format!("{waiting:?}"), as_made);
-        let off = take_turns(copy(&detector), None, |_| Some(0.2));
+        let off = turned(copy(&detector), None, |_| Some(0.2));
         assert_eq!(format!("{off:?}"), as_made);
     }
 

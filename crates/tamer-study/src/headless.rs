@@ -52,7 +52,7 @@
 
 use crate::StudyError;
 use crate::clock::{Clock, VirtualClock};
-use crate::recorded::{Heard, HeardCache, capture, samples_key, utterance_event};
+use crate::recorded::{Heard, HeardCache, HeardText, capture, samples_key, utterance_event};
 use crate::recordings::Recording;
 use crate::session::Block;
 use crate::session::{ExperimenterCommand, Input, Screen, Session, UtteranceEvent, step};
@@ -713,8 +713,9 @@ enum Due {
     Input(BlockInput),
     /// A recording starts playing.
     Wav(PathBuf),
-    /// The voice detector closed an utterance: transcribe and score it.
-    Score(Utterance),
+    /// The voice detector closed an utterance: transcribe and score it, unless the speech
+    /// path already did at the pause it closed at.
+    Score(Utterance, Option<HeardText>),
     /// The speech pipeline's report on an utterance, with its recording.
     Heard(UtteranceEvent, Recording),
 }
@@ -771,7 +772,6 @@ pub fn run_script(
         speech,
         oracle,
         heard: HashMap::new(),
-        speculated: HashMap::new(),
         summary: RunSummary::default(),
     };
     let total = session.stages().len();
@@ -835,8 +835,6 @@ struct Runner<'s, 'p> {
     oracle: Option<Arc<dyn Oracle>>,
     /// Results by utterance (see [`Script::reuse_transcripts`]).
     heard: HeardCache,
-    /// Results computed at a pause, by utterance, for the close that follows it.
-    speculated: HeardCache,
     summary: RunSummary,
 }
 
@@ -862,13 +860,9 @@ impl Runner<'_, '_> {
     }
 
     /// Transcribes and scores a detected utterance: what the session hears of it. A value
-    /// computed at the pause that ended it is taken, as the live speech thread takes it.
-    fn hear(&mut self, utterance: &Utterance) -> UtteranceEvent {
-        let key = samples_key(utterance.heard_samples());
-        let result = match self.speculated.remove(&key) {
-            Some(known) => Ok(known),
-            None => self.transcribe(utterance),
-        };
+    /// computed at the pause it closed at is taken, as the live speech thread takes it.
+    fn hear(&mut self, utterance: &Utterance, at_pause: Option<HeardText>) -> UtteranceEvent {
+        let result = at_pause.map_or_else(|| self.transcribe(utterance), Ok);
         let event = utterance_event(result, utterance.onset, utterance.end);
         match &event {
             UtteranceEvent::Scored {
@@ -885,12 +879,7 @@ impl Runner<'_, '_> {
     fn play(&mut self, audio: &Audio16k, start: f64, mode: &SegmentMode) -> Vec<(Micros, Due)> {
         let scoring_seconds = self.script.scoring_seconds;
         let heard = capture(audio, start, mode, scoring_seconds, |paused| {
-            let result = self.transcribe(paused);
-            if let Ok(known) = &result {
-                let key = samples_key(paused.heard_samples());
-                self.speculated.insert(key, known.clone());
-            }
-            result
+            self.transcribe(paused)
         });
         heard
             .into_iter()
@@ -901,7 +890,7 @@ impl Runner<'_, '_> {
                         onset,
                     })),
                 ),
-                Heard::Closed(u) => (micros(at), Due::Score(u)),
+                Heard::Closed(u, at_pause) => (micros(at), Due::Score(u, at_pause)),
             })
             .collect()
     }
@@ -1144,8 +1133,8 @@ impl Occupant for ScriptOccupant<'_, '_, '_> {
                         self.push(t, due);
                     }
                 }
-                Due::Score(utterance) => {
-                    let heard = self.ctx.hear(&utterance);
+                Due::Score(utterance, at_pause) => {
+                    let heard = self.ctx.hear(&utterance, at_pause);
                     let at = micros(utterance.value_ready_at(self.ctx.script.scoring_seconds));
                     self.push(at, Due::Heard(heard, Recording::from(utterance)));
                 }

@@ -7,21 +7,25 @@ use crate::session::UtteranceEvent;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
-use tamer_audio::{Audio16k, CaptureEvent, SegmentMode, Utterance, VadEvent};
+use tamer_audio::{AtPause, Audio16k, CaptureEvent, SegmentMode, Utterance, VadEvent};
 use tamer_speech::{SpeechPipeline, ends_a_sentence};
 use tamer_teacher::{PhraseBank, Utterance as Phrase};
 use tamer_training::{Micros, SpeechSeam, Spoken, micros};
 
-/// Each utterance's transcript and score by its samples ([`samples_key`]); `None`: it
+/// What the speech path made of an utterance: its transcript and score, or `None` when it
 /// held no words.
-pub(crate) type HeardCache = HashMap<u64, Option<(String, f64)>>;
+pub(crate) type HeardText = Option<(String, f64)>;
+
+/// Each utterance's [`HeardText`] by its samples ([`samples_key`]).
+pub(crate) type HeardCache = HashMap<u64, HeardText>;
 
 /// What the capture pipeline reports of a recording.
 pub(crate) enum Heard {
     /// The detector is sure speech started at this onset.
     Started(f64),
-    /// The detector closed an utterance.
-    Closed(Utterance),
+    /// The detector closed an utterance; with what the speech path made of it at the pause
+    /// it closed at, if it transcribed it there.
+    Closed(Utterance, Option<HeardText>),
 }
 
 /// Runs a recording through the capture pipeline as if heard from `start` on
@@ -37,20 +41,29 @@ pub(crate) fn capture(
     start: f64,
     mode: &SegmentMode,
     scoring_seconds: f64,
-    mut transcribe: impl FnMut(&Utterance) -> Result<Option<(String, f64)>, String>,
+    mut transcribe: impl FnMut(&Utterance) -> Result<HeardText, String>,
 ) -> Vec<(f64, Heard)> {
     let events = tamer_audio::hear_clip(&audio.samples, start, mode);
-    let finished = |paused: &Utterance| match transcribe(paused) {
-        Ok(Some((text, _))) => ends_a_sentence(&text).then_some(scoring_seconds),
-        _ => None,
+    // A failure at a pause is retried, and reported, at the close.
+    let at_pause = |paused: &Utterance| {
+        let heard = transcribe(paused).ok()?;
+        let finished = heard
+            .as_ref()
+            .is_some_and(|(text, _)| ends_a_sentence(text));
+        Some(AtPause {
+            value: heard,
+            ends_turn_after: finished.then_some(scoring_seconds),
+        })
     };
-    tamer_audio::take_turns(events, mode.turn_end_silence(), finished)
+    tamer_audio::take_turns(events, mode.turn_end_silence(), at_pause)
         .into_iter()
-        .filter_map(|e| match e {
+        .filter_map(|t| match t.event {
             CaptureEvent::Speech(VadEvent::SpeechStarted { onset, detected_at }) => {
                 Some((detected_at, Heard::Started(onset)))
             }
-            CaptureEvent::Speech(VadEvent::Utterance(u)) => Some((u.emitted_at, Heard::Closed(u))),
+            CaptureEvent::Speech(VadEvent::Utterance(u)) => {
+                Some((u.emitted_at, Heard::Closed(u, t.at_pause)))
+            }
             // A pause changes when a value is ready, not what it is
             // (`Utterance::value_ready_at`), and where a turn ends (above).
             _ => None,
@@ -151,7 +164,7 @@ impl RecordedSpeech {
 
     /// Transcribes and scores what the speech path hears of an utterance (at a pause or
     /// its close), once per distinct utterance.
-    fn transcribe(&self, u: &Utterance) -> Result<Option<(String, f64)>, String> {
+    fn transcribe(&self, u: &Utterance) -> Result<HeardText, String> {
         let key = samples_key(u.heard_samples());
         let known = self.heard.lock().expect("not poisoned").get(&key).cloned();
         if let Some(known) = known {
@@ -186,9 +199,10 @@ impl SpeechSeam for RecordedSpeech {
                 Heard::Started(onset) => {
                     inputs.push((micros(at), UtteranceEvent::SpeechStarted { onset }));
                 }
-                Heard::Closed(u) => {
+                Heard::Closed(u, at_pause) => {
                     let ready = u.value_ready_at(self.scoring_seconds);
-                    let event = utterance_event(self.transcribe(&u), u.onset, u.end);
+                    let heard = at_pause.map_or_else(|| self.transcribe(&u), Ok);
+                    let event = utterance_event(heard, u.onset, u.end);
                     inputs.push((micros(ready), event));
                 }
             }
