@@ -110,22 +110,12 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
                         if let Some(VadEvent::Utterance(utterance)) =
                             turns.end_turn(&paused, clock())
                         {
-                            report(
-                                pipeline.feedback(&utterance),
-                                &utterance,
-                                args.json,
-                                Some(&clock),
-                            )?;
+                            handle(&mut pipeline, &utterance, args.json, &clock)?;
                         }
                     }
                 }
                 VadEvent::Utterance(utterance) => {
-                    report(
-                        pipeline.feedback(&utterance),
-                        &utterance,
-                        args.json,
-                        Some(&clock),
-                    )?;
+                    handle(&mut pipeline, &utterance, args.json, &clock)?;
                 }
                 VadEvent::Paused(_) | VadEvent::Resumed { .. } => {}
             }
@@ -148,6 +138,17 @@ fn into_turns(
         }
     }
     Ok(())
+}
+
+/// Transcribes and scores a live utterance (or takes the value found at its pause) and
+/// reports it with how long after the speech's end it was ready.
+fn handle(
+    pipeline: &mut SpeechPipeline,
+    utterance: &tamer_audio::Utterance,
+    json: bool,
+    clock: &Clock,
+) -> anyhow::Result<()> {
+    report(pipeline.feedback(utterance), utterance, json, Some(clock))
 }
 
 /// Prints one utterance's feedback, and with the live `clock` how long after the speech's
