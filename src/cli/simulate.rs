@@ -108,7 +108,7 @@ pub struct SimulateArgs {
     clips: Option<PathBuf>,
     /// Seconds Whisper and the sentiment model take to score an utterance, begun at the
     /// pause the voice detector reports (the headless study scripts' `scoring_seconds`).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.2)]
     scoring_seconds: f64,
     /// Score every phrase at the voice detector's close (its hangover after the end), as
     /// before a finished sentence ended its turn at the pause.

@@ -298,12 +298,12 @@ fn results_do_not_depend_on_how_many_seeds_run_at_once() {
         .collect();
     assert_eq!(seeds, [0, 1, 2, 3]);
     // The spoken run states how the speech reached the learner: the bank's ratings, the
-    // detector's 0.1 s onset report and 0.5 s close, and the 0.3 s scoring time.
+    // detector's 0.1 s onset report and 0.5 s close, and the 0.2 s scoring time.
     assert_eq!(v["speech"]["path"], "modelled");
     assert_eq!(v["speech"]["scorer"], "bank");
     assert_eq!(v["speech"]["timing"]["onset_report_seconds"], 0.1);
     assert_eq!(v["speech"]["timing"]["close_seconds"], 0.5);
-    assert_eq!(v["speech"]["timing"]["scoring_seconds"], 0.3);
+    assert_eq!(v["speech"]["timing"]["scoring_seconds"], 0.2);
 }
 
 #[test]

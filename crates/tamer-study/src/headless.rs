@@ -13,7 +13,7 @@
 //! {
 //!   "consent": true,                  // the welcome screen's answer (default true)
 //!   "screen_seconds": 1.0,            // virtual seconds on each text screen and form
-//!   "scoring_seconds": 0.3,           // virtual transcription + scoring latency
+//!   "scoring_seconds": 0.2,           // virtual transcription + scoring latency
 //!   "reuse_transcripts": true,        // run the models once per distinct utterance
 //!   "answers": {"sus": {"sus1": 4, "...": 2}},          // instrument id -> form
 //!   "answers_after": {"nlp": {"sus": {"sus1": 5}}},     // condition -> instrument -> form

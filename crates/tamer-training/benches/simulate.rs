@@ -37,7 +37,7 @@ fn bench(c: &mut Criterion) {
         onset_report_seconds: 0.1,
         close_seconds: 0.5,
         pause_report_seconds: Some(0.1),
-        scoring_seconds: 0.3,
+        scoring_seconds: 0.2,
         turn_end_seconds: Some(0.3),
     };
     let mut seam = || -> Result<Box<dyn SpeechSeam + Send>, String> {
