@@ -42,8 +42,8 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
     let mode = SegmentMode::default();
     if let Some(path) = &args.replay {
         // Turns end where the transcript begun at a pause is a finished sentence, as long
-        // after the pause as that transcription took, as they would live.
-        // A close takes the value found at its pause; a failure there is retried at it.
+        // after the pause as that transcription took, as they would live. A close takes the
+        // value found at its pause; a failure there is retried at the close.
         let replay = tamer_audio::replay_wav(path, 0.0, &mode)?;
         let turns = tamer_audio::take_turns(replay, mode.turn_end_silence(), |paused| {
             let heard = paused.heard_samples();

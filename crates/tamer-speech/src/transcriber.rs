@@ -13,11 +13,11 @@
 //!   fixed 384 (7.68 s) for every utterance that fits with half a second to spare, 512 for
 //!   one that fits that, else the full context;
 //! - [`FEEDBACK_PROMPT`] as the initial prompt (the words are feedback to a robot);
-//! - a guard against runaway decoding: a sentence decoded twice back to back ends the decode
-//!   there (the loop tiny.en falls into on short clips,
-//!   "Perfect. Perfect. ...", which [`spoken_words`] would collapse to one anyway), at most
-//!   `40 + 8 x seconds` text tokens and a wall-clock limit
-//!   ([`TranscriberConfig::max_decode`]); the last two end in [`SpeechError::Runaway`].
+//! - guards against runaway decoding: a sentence decoded twice back to back ends the decode
+//!   there (the loop tiny.en falls into on short clips, "Perfect. Perfect. ...", which
+//!   [`spoken_words`] would keep once anyway); at most `40 + 8 x seconds` text tokens and a
+//!   wall-clock limit ([`TranscriberConfig::max_decode`]), either ending in
+//!   [`SpeechError::Runaway`].
 use std::ffi::c_void;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -401,12 +401,12 @@ impl RepeatGuard {
 /// not a sentence repeated; "Left. Left." is, and [`spoken_words`] keeps it once.
 fn ends_with_repeated_sentence(ids: &[i32], ends_sentence: impl Fn(i32) -> bool) -> bool {
     let total = ids.len();
-    (1..=total / 2).any(|n| {
-        let first = total - 2 * n;
-        ends_sentence(ids[total - 1])
-            && (first == 0 || ends_sentence(ids[first - 1]))
-            && ids[first..total - n] == ids[total - n..]
-    })
+    ids.last().is_some_and(|&last| ends_sentence(last))
+        && (1..=total / 2).any(|n| {
+            let first = total - 2 * n;
+            (first == 0 || ends_sentence(ids[first - 1]))
+                && ids[first..total - n] == ids[total - n..]
+        })
 }
 
 /// whisper.cpp's logits filter: once the text so far ends with a repeated sentence, only
