@@ -100,6 +100,14 @@ pub struct NetworkConfig {
     /// the dimensions is learnt from fewer events when the network is not also shown the
     /// rest: see [`LearnerConfig::for_env`].
     pub inputs: Vec<String>,
+    /// Also feeds the network the Fourier basis of this order over the inputs (Konidaris et
+    /// al. 2011, the classic features for MountainCar): `cos(pi c . x)` for every vector `c`
+    /// of whole numbers 0 to `order` but the zero one, `x` the inputs scaled to [0, 1].
+    /// Each feature is one frequency over the whole state space, from which a small
+    /// network draws a policy's boundaries with fewer verdicts than from the raw inputs.
+    /// It suits few inputs: `(order + 1)^inputs - 1` features, at most
+    /// [`MAX_FOURIER_FEATURES`]. 0 (the default, the paper's) feeds the inputs alone.
+    pub fourier_order: u32,
 }
 
 /// The two credit-assignment windows.
@@ -302,6 +310,7 @@ impl Default for NetworkConfig {
             learning_rate: 3e-3,
             learning_rate_decay_events: 0.0,
             inputs: Vec::new(),
+            fourier_order: 0,
         }
     }
 }
@@ -488,6 +497,11 @@ impl LearnerConfig {
                 ),
             ));
         }
+        at_most(
+            "network.fourier_order",
+            n.fourier_order as usize,
+            MAX_FOURIER_ORDER,
+        )?;
         positive("network.learning_rate", n.learning_rate)?;
         non_negative(
             "network.learning_rate_decay_events",
@@ -637,6 +651,10 @@ pub const MAX_UPDATES_PER_REPLAY: usize = 64;
 pub const MAX_REPLAY_CAPACITY: usize = 1_000_000;
 /// Artificial states per credited state (Eq. 1's k).
 pub const MAX_ARTIFICIAL_STATES: usize = 1000;
+/// Order of the Fourier basis (`network.fourier_order`).
+pub const MAX_FOURIER_ORDER: usize = 16;
+/// Fourier features fed to the network, checked against the inputs when a learner is built.
+pub const MAX_FOURIER_FEATURES: usize = 4096;
 
 /// Refuses `value` above `max`, naming `field`.
 fn at_most(field: &str, value: usize, max: usize) -> Result<(), LearnerError> {
@@ -1032,6 +1050,7 @@ mod tests {
                 "network.hidden_layers",
             ),
             (|c| c.credit.steps = 1001, "credit.steps"),
+            (|c| c.network.fourier_order = 17, "network.fourier_order"),
             (|c| c.replay.batch_size = 4097, "replay.batch_size"),
             (|c| c.replay.capacity = 1_000_001, "replay.capacity"),
             (

@@ -12,11 +12,13 @@
 //! simulations and the wall clock drives it in a study.
 
 use crate::LearnerError;
-use crate::config::{CreditWindow, DecayCounts, LearnerConfig, TargetLabelAt, TargetUpdate};
+use crate::config::{
+    CreditWindow, DecayCounts, LearnerConfig, MAX_FOURIER_FEATURES, TargetLabelAt, TargetUpdate,
+};
 use crate::equations::{
     artificial_label, epsilon, sample_artificial_state, step_credit, time_credit,
 };
-use crate::network::{FrozenNetwork, HNetwork, Normaliser};
+use crate::network::{FrozenNetwork, HNetwork, Normaliser, fourier_feature_count};
 use candle_core::Tensor;
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use rand::{Rng, SeedableRng};
@@ -129,14 +131,26 @@ impl Learner {
         config.validate()?;
         let (low, high) = (spec.observation_low(), spec.observation_high());
         let inputs = network_inputs(&config.network.inputs, spec)?;
+        let order = config.network.fourier_order;
+        let features = fourier_feature_count(inputs.len(), order);
+        if features > MAX_FOURIER_FEATURES {
+            return Err(LearnerError::invalid(
+                "network.fourier_order",
+                format!(
+                    "is {order}, which over {} inputs gives {features} features; at most \
+                     {MAX_FOURIER_FEATURES}: lower the order or name fewer network.inputs",
+                    inputs.len()
+                ),
+            ));
+        }
+        let normaliser = Normaliser::new(&low, &high, inputs, order);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let network = HNetwork::new(
-            inputs.len(),
+            normaliser.width(),
             &config.network.hidden_layers,
             spec.num_actions(),
             &mut rng,
         )?;
-        let normaliser = Normaliser::new(&low, &high, inputs);
         Self::with_network(config, low, high, normaliser, network, rng)
     }
 
@@ -907,7 +921,7 @@ mod tests {
             config,
             vec![-1.0],
             vec![1.0],
-            Normaliser::new(&[-1.0], &[1.0], vec![0]),
+            Normaliser::new(&[-1.0], &[1.0], vec![0], 0),
             network,
             ChaCha8Rng::seed_from_u64(1),
         )
@@ -1225,6 +1239,31 @@ mod tests {
             repeated
                 .to_string()
                 .contains("network.inputs[1] repeats 'velocity'")
+        );
+    }
+
+    #[test]
+    fn fourier_features_widen_the_input_and_too_many_are_refused() {
+        use tamer_env::{Environment, MountainCar, ReachArm};
+        let mut config = LearnerConfig::deep_tamer();
+        config.network.fourier_order = 3;
+        // Two inputs and (3 + 1)^2 - 1 = 15 features.
+        let car = Learner::new(config.clone(), MountainCar::default().spec(), 3).unwrap();
+        assert_eq!(car.normaliser.width(), 17);
+        assert!(
+            car.predict(&[-0.5, 0.01])
+                .unwrap()
+                .iter()
+                .all(|h| h.is_finite())
+        );
+        // The arm's twelve dimensions would give 4^12 - 1.
+        let arm = ReachArm::new(Default::default()).unwrap();
+        let refused = Learner::new(config, arm.spec(), 3).err().unwrap();
+        assert_eq!(
+            refused.to_string(),
+            "invalid learner configuration: network.fourier_order is 3, which over 12 inputs \
+             gives 16777215 features; at most 4096: lower the order or name fewer \
+             network.inputs"
         );
     }
 

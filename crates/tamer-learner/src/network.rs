@@ -11,18 +11,22 @@ type Layer<T> = (T, T);
 
 /// Maps observations into [-1, 1] per dimension with the environment's bounds, so that
 /// dimensions of very different scale (MountainCar's position and velocity) train alike,
-/// and keeps only the dimensions the network is configured to see, in that order.
+/// keeps only the dimensions the network is configured to see, in that order, and appends
+/// their Fourier features where configured (`network.fourier_order`).
 #[derive(Clone, Debug)]
 pub struct Normaliser {
     inputs: Vec<usize>,
     low: Vec<f64>,
     scale: Vec<f64>,
+    /// The coefficient vector `c` of each Fourier feature `cos(pi c . x)`.
+    fourier: Vec<Vec<u32>>,
 }
 
 impl Normaliser {
     /// A normaliser for the given observation bounds that passes on the dimensions
-    /// `inputs` (indices into the observation).
-    pub fn new(low: &[f64], high: &[f64], inputs: Vec<usize>) -> Self {
+    /// `inputs` (indices into the observation) and appends the Fourier basis of
+    /// `fourier_order` over them (none for 0).
+    pub fn new(low: &[f64], high: &[f64], inputs: Vec<usize>, fourier_order: u32) -> Self {
         let scale = inputs
             .iter()
             .map(|&i| {
@@ -32,6 +36,7 @@ impl Normaliser {
             .collect();
         Self {
             low: inputs.iter().map(|&i| low[i]).collect(),
+            fourier: fourier_coefficients(inputs.len(), fourier_order),
             inputs,
             scale,
         }
@@ -39,15 +44,59 @@ impl Normaliser {
 
     /// How many values [`Normaliser::push`] appends: the network's input width.
     pub fn width(&self) -> usize {
-        self.inputs.len()
+        self.inputs.len() + self.fourier.len()
     }
 
-    /// Appends the normalised, selected observation to `out`.
+    /// Appends the normalised, selected observation, then its Fourier features, to `out`.
     pub fn push(&self, obs: &[f64], out: &mut Vec<f32>) {
+        let start = out.len();
         for ((&i, l), s) in self.inputs.iter().zip(&self.low).zip(&self.scale) {
             out.push(((obs[i] - l) * s - 1.0) as f32);
         }
+        for c in &self.fourier {
+            let phase: f64 = c
+                .iter()
+                .zip(&out[start..start + self.inputs.len()])
+                .map(|(&c, &x)| f64::from(c) * (f64::from(x) + 1.0) / 2.0)
+                .sum();
+            out.push((std::f64::consts::PI * phase).cos() as f32);
+        }
     }
+}
+
+/// How many Fourier features `fourier_order` gives over `inputs` dimensions:
+/// `(order + 1)^inputs - 1`, saturating.
+pub(crate) fn fourier_feature_count(inputs: usize, fourier_order: u32) -> usize {
+    if fourier_order == 0 {
+        return 0;
+    }
+    let per_dim = fourier_order as usize + 1;
+    (0..inputs)
+        .try_fold(1usize, |n, _| n.checked_mul(per_dim))
+        .map_or(usize::MAX, |n| n - 1)
+}
+
+/// Every coefficient vector of `dims` whole numbers 0 to `order` except the zero vector
+/// (its feature is a constant, which the bias already is), in counting order.
+fn fourier_coefficients(dims: usize, order: u32) -> Vec<Vec<u32>> {
+    if order == 0 {
+        return Vec::new();
+    }
+    let mut all = vec![Vec::with_capacity(dims)];
+    for _ in 0..dims {
+        all = all
+            .into_iter()
+            .flat_map(|c| {
+                (0..=order).map(move |k| {
+                    let mut c = c.clone();
+                    c.push(k);
+                    c
+                })
+            })
+            .collect();
+    }
+    all.retain(|c| c.iter().any(|&k| k > 0));
+    all
 }
 
 /// The trained network theta: its parameters are candle `Var`s that Adam updates.
@@ -367,6 +416,26 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_fourier_basis_follows_the_scaled_inputs() {
+        // Bounds [0, 1] scale the inputs to themselves: at (0.5, 0.25) the features for
+        // c = (0, 1), (1, 0), (1, 1) are cos(pi / 4), cos(pi / 2), cos(3 pi / 4).
+        let normaliser = Normaliser::new(&[0.0, 0.0], &[1.0, 1.0], vec![0, 1], 1);
+        assert_eq!(normaliser.width(), 5);
+        let mut out = Vec::new();
+        normaliser.push(&[0.5, 0.25], &mut out);
+        let r = std::f32::consts::FRAC_1_SQRT_2;
+        let expected = [0.0, -0.5, r, 0.0, -r];
+        for (got, want) in out.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-6, "{out:?}");
+        }
+        assert_eq!(fourier_feature_count(2, 3), 15);
+        assert_eq!(fourier_feature_count(6, 3), 4095);
+        assert_eq!(fourier_feature_count(3, 0), 0);
+        assert_eq!(fourier_feature_count(64, 9), usize::MAX);
+        assert_eq!(fourier_coefficients(2, 3).len(), 15);
+    }
 
     #[test]
     fn hand_written_gradients_match_candles_autograd() {
