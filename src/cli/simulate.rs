@@ -228,14 +228,9 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
     trusting.noise.trust_verdicts = 20.0;
     let mut advice = nlp.clone();
     advice.advice.enabled = true;
-    // The full basis grows as (order + 1)^inputs: order 3 over the car's two inputs is 15
-    // features, order 1 over the arm's six is 63.
-    let (fourier_row, fourier_order) = match env {
-        EnvKind::MountainCar => ("baseline, +Fourier basis of order 3", 3),
-        EnvKind::Reach => ("baseline, +Fourier basis of order 1", 1),
-    };
+    // Order 3 is 15 features over the car's two inputs and 63 over the arm's three.
     let mut fourier = base.clone();
-    fourier.network.fourier_order = fourier_order;
+    fourier.network.fourier_order = 3;
     // Contrast is on in MountainCar's presets and off in the arm's: the row flips it.
     let flipped = 1.0 - base.credit.contrast;
     let (contrast_row, both_contrast_row) = if flipped > 0.0 {
@@ -253,7 +248,7 @@ fn ablation_variants(env: EnvKind) -> Vec<(&'static str, LearnerConfig)> {
     vec![
         ("baseline", base),
         (contrast_row, contrasted),
-        (fourier_row, fourier),
+        ("baseline, +Fourier basis of order 3", fourier),
         ("+artificial states", artificial),
         ("+target network", target),
         ("both", nlp),

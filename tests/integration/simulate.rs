@@ -163,11 +163,11 @@ fn an_expert_teaches_the_arm_to_reach_the_goal() {
     let untrained = simulate(&[&common[..], &["--train-episodes", "0"]].concat());
     let trained = simulate(&[&common[..], &["--train-episodes", "30"]].concat());
     // Untrained, the gripper ends within 5 cm of the goal in almost no episode; 30
-    // episodes of expert key presses (about 440 events) bring it there in 75-85%.
+    // episodes of expert key presses (about 440 events) bring it there in 90-95%.
     let before = untrained["success_rate"].as_f64().unwrap();
     let after = trained["success_rate"].as_f64().unwrap();
     assert!(before <= 0.1, "untrained success {before}");
-    assert!(after >= 0.6, "trained success {after}");
+    assert!(after >= 0.8, "trained success {after}");
     for seed in trained["per_seed"].as_array().unwrap() {
         let events = seed["feedback_events"].as_u64().unwrap();
         assert!((300..=600).contains(&events), "feedback events {events}");

@@ -403,9 +403,10 @@ impl LearnerConfig {
     /// This preset adapted to teaching `env`.
     ///
     /// In both, credit is fitted to the teacher (`credit.fit_to_teacher`): once practice has
-    /// measured their reaction delay, a 0.25 s time window centred on it replaces the window
-    /// below. The paper's ten pairs at 10 steps/s spread each verdict over a second, so
-    /// even a teacher judging every step at once rarely solves MountainCar with them.
+    /// measured their reaction delay, a time window centred on it replaces the window
+    /// below, 0.25 s wide for the car and 0.15 s for the arm. The paper's ten pairs at 10
+    /// steps/s spread each verdict over a second, so even a teacher judging every step at
+    /// once rarely solves MountainCar with them.
     ///
     /// In both, evaluation acts on a running average of H's weights
     /// (`evaluation_average_tau` 0.03, about the last 30 updates): H swings from episode to
@@ -423,11 +424,14 @@ impl LearnerConfig {
     /// steps/s pace:
     /// - credit uniform over the 0.25 s before the feedback (one step's display time) until
     ///   the delay is measured, so a prompt person's verdict lands mostly on the move it
-    ///   judged;
+    ///   judged; after that a fitted window of 0.15 s, narrower than one step, so that a
+    ///   verdict trains the move it judged and not the next one, which at this pace is often
+    ///   another;
     /// - half of the training moves random, so the verdicts cover moves the greedy policy
     ///   would not try yet;
-    /// - the network sees only the gripper's velocity and the goal's offset from it, on
-    ///   which the verdicts depend;
+    /// - the network sees only the goal's offset from the gripper, on which the verdicts
+    ///   depend: shown the gripper's velocity as well, H learnt the moves from far more
+    ///   verdicts, spoken ones most;
     /// - advice (which matters only where it is taken) is not followed
     ///   (`advice.follow_steps` 0): each move shifts the gripper's target 5 cm, so ten
     ///   followed moves carry it half a metre past where "forward" was right, and
@@ -449,21 +453,13 @@ impl LearnerConfig {
                     min_delay: 0.0,
                     max_delay: 0.25,
                     fit_to_teacher: true,
+                    fit_width: 0.15,
                     ..CreditConfig::default()
                 };
                 self.exploration_epsilon = 0.5;
                 self.advice.follow_steps = 0;
                 self.advice.credit_seconds = 0.5;
-                self.network.inputs = [
-                    "gripper_vx",
-                    "gripper_vy",
-                    "gripper_vz",
-                    "goal_dx",
-                    "goal_dy",
-                    "goal_dz",
-                ]
-                .map(String::from)
-                .to_vec();
+                self.network.inputs = ["goal_dx", "goal_dy", "goal_dz"].map(String::from).to_vec();
             }
         }
         self
@@ -959,8 +955,9 @@ mod tests {
         arm.validate().unwrap();
         assert_eq!(arm.credit.window, CreditWindow::Time);
         assert_eq!((arm.credit.min_delay, arm.credit.max_delay), (0.0, 0.25));
+        assert_eq!(arm.credit.fit_width, 0.15);
         assert_eq!(arm.exploration_epsilon, 0.5);
-        assert_eq!(arm.network.inputs.len(), 6);
+        assert_eq!(arm.network.inputs, ["goal_dx", "goal_dy", "goal_dz"]);
         let mut back = arm.clone();
         assert!(arm.credit.fit_to_teacher);
         back.credit = CreditConfig::default();
