@@ -902,7 +902,8 @@ fn print_text(header: &RunHeader, results: &[GroupResult]) {
         let t = speech.timing;
         match speech.path {
             SpeechPath::Modelled => println!(
-                "speech: modelled, {:?} scorer; heard {} s after the onset, scored {} s after the end",
+                "speech: modelled, {:?} scorer; heard {} s after the onset, scored {:.2} s after \
+                 the end",
                 speech.scorer,
                 t.onset_report_seconds,
                 t.score_seconds()
