@@ -778,13 +778,24 @@ impl Condition {
     /// them the same advice solves more seeds (RESULTS.md, issue 21). It keeps
     /// `credit.contrast` 0: with advice already ordering the actions, contrast bought nothing
     /// measurable there.
+    ///
+    /// On the arm `nlp-advice` drops the target network, for the car's reason: its
+    /// artificial states then carry the advice's labels, not H's old prediction. The arm's
+    /// evaluative conditions keep it, since without it they learnt no more.
     pub fn learner_preset(self, env: EnvKind) -> LearnerConfig {
         let mut config = self.paper_learner().for_env(env);
-        if env == EnvKind::MountainCar {
-            config.target.enabled = false;
-            if self == Condition::NlpAdvice {
-                config.noise.artificial_states = 0;
-                config.credit.contrast = 0.0;
+        match env {
+            EnvKind::MountainCar => {
+                config.target.enabled = false;
+                if self == Condition::NlpAdvice {
+                    config.noise.artificial_states = 0;
+                    config.credit.contrast = 0.0;
+                }
+            }
+            EnvKind::Reach => {
+                if self == Condition::NlpAdvice {
+                    config.target.enabled = false;
+                }
             }
         }
         config
@@ -976,6 +987,13 @@ mod tests {
         let advising = Condition::NlpAdvice.learner_preset(EnvKind::Reach);
         assert!(advising.advice.enabled);
         assert_eq!(advising.advice.follow_steps, 0);
+        assert!(!advising.target.enabled);
+        assert!(
+            Condition::NlpPauses
+                .learner_preset(EnvKind::Reach)
+                .target
+                .enabled
+        );
         let car = Condition::NlpAdvice.learner_preset(EnvKind::MountainCar);
         assert_eq!(
             (car.advice.follow_steps, car.advice.credit_seconds),
