@@ -432,6 +432,8 @@ impl LearnerConfig {
     /// - the network sees only the goal's offset from the gripper, on which the verdicts
     ///   depend: shown the gripper's velocity as well, H learnt the moves from far more
     ///   verdicts, spoken ones most;
+    /// - two hidden layers of 256 units rather than 64: from the same verdicts the wider H
+    ///   learns the better policy, by keys, speech and advice alike;
     /// - advice (which matters only where it is taken) is not followed
     ///   (`advice.follow_steps` 0): each move shifts the gripper's target 5 cm, so ten
     ///   followed moves carry it half a metre past where "forward" was right, and
@@ -460,6 +462,7 @@ impl LearnerConfig {
                 self.advice.follow_steps = 0;
                 self.advice.credit_seconds = 0.5;
                 self.network.inputs = ["goal_dx", "goal_dy", "goal_dz"].map(String::from).to_vec();
+                self.network.hidden_layers = vec![256, 256];
             }
         }
         self
@@ -961,7 +964,7 @@ mod tests {
     }
 
     #[test]
-    fn the_arm_preset_changes_credit_exploration_inputs_and_following_only() {
+    fn the_arm_preset_changes_credit_exploration_inputs_width_and_following_only() {
         let arm = Condition::Nlp.learner_preset(EnvKind::Reach);
         arm.validate().unwrap();
         assert_eq!(arm.credit.window, CreditWindow::Time);
@@ -969,12 +972,14 @@ mod tests {
         assert_eq!(arm.credit.fit_width, 0.15);
         assert_eq!(arm.exploration_epsilon, 0.5);
         assert_eq!(arm.network.inputs, ["goal_dx", "goal_dy", "goal_dz"]);
+        assert_eq!(arm.network.hidden_layers, [256, 256]);
         let mut back = arm.clone();
         assert!(arm.credit.fit_to_teacher);
         back.credit = CreditConfig::default();
         back.exploration_epsilon = 0.0;
         back.evaluation_average_tau = 0.0;
         back.network.inputs.clear();
+        back.network.hidden_layers = vec![64, 64];
         assert_eq!(
             (arm.advice.follow_steps, arm.advice.credit_seconds),
             (0, 0.5)
