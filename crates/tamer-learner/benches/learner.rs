@@ -31,7 +31,8 @@ fn filled_learner() -> Learner {
 }
 
 /// The arm's nlp preset, its window fitted to a 0.14 s teacher as practice fits the
-/// expert, after 400 steps of random moves (4 a second) and a verdict on each.
+/// expert, after 400 steps (4 a second) of moves cycling through all seven and a verdict
+/// on each.
 fn filled_arm_learner() -> Learner {
     let mut env = ReachArm::default();
     let mut config = Condition::Nlp.learner_preset(EnvKind::Reach);
