@@ -433,7 +433,7 @@ impl LearnerConfig {
     ///   depend: shown the gripper's velocity as well, H learnt the moves from far more
     ///   verdicts, spoken ones most;
     /// - two hidden layers of 256 units rather than 64: from the same verdicts the wider H
-    ///   learns the better policy, by keys, speech and advice alike;
+    ///   learns the better policy, for the expert's keys, speech and advice alike;
     /// - advice (which matters only where it is taken) is not followed
     ///   (`advice.follow_steps` 0): each move shifts the gripper's target 5 cm, so ten
     ///   followed moves carry it half a metre past where "forward" was right, and
