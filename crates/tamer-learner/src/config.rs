@@ -279,7 +279,7 @@ pub enum DecayCounts {
 /// Once epsilon has decayed, each verdict's k artificial states are pulled towards the
 /// target's old prediction with k times the weight of the verdict itself, which costs
 /// sparse spoken feedback (RESULTS.md). The paper's nlp conditions use it; the tuned
-/// MountainCar presets do not ([`Condition::learner_preset`]).
+/// presets do not ([`Condition::learner_preset`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TargetConfig {
@@ -772,34 +772,22 @@ impl Condition {
     /// The tuned study's learner for teaching `env`: [`Condition::paper_learner`] with
     /// what [`LearnerConfig::for_env`] adds for the task.
     ///
-    /// On MountainCar the spoken conditions keep the artificial states but drop the target
-    /// network: once epsilon has decayed it trains each verdict's artificial states towards
-    /// H's old prediction instead of the verdict, and a spoken teacher gives too few
-    /// verdicts to outweigh that (RESULTS.md, issue 20). `nlp-advice` there also drops the
-    /// artificial states: they copy each advice label ("push left here, not the others")
-    /// onto noisy neighbours, across the line where the best action changes, and without
-    /// them the same advice solves more seeds (RESULTS.md, issue 21). It keeps
-    /// `credit.contrast` 0: with advice already ordering the actions, contrast bought nothing
-    /// measurable there.
-    ///
-    /// On the arm `nlp-advice` drops the target network, for the car's reason: its
-    /// artificial states then carry the advice's labels, not H's old prediction. The arm's
-    /// evaluative conditions keep it, since without it they learnt no more.
+    /// The spoken conditions keep the artificial states but drop the target network: once
+    /// epsilon has decayed it trains each verdict's artificial states towards H's old
+    /// prediction instead of the verdict, and a spoken teacher gives too few verdicts to
+    /// outweigh that (RESULTS.md, issue 20; on the arm its cost is measured for advice, and
+    /// evaluative speech learns as much without it). On MountainCar `nlp-advice` also drops
+    /// the artificial states: they copy each advice label ("push left here, not the
+    /// others") onto noisy neighbours, across the line where the best action changes, and
+    /// without them the same advice solves more seeds (RESULTS.md, issue 21). It keeps
+    /// `credit.contrast` 0: with advice already ordering the actions, contrast bought
+    /// nothing measurable there.
     pub fn learner_preset(self, env: EnvKind) -> LearnerConfig {
         let mut config = self.paper_learner().for_env(env);
-        match env {
-            EnvKind::MountainCar => {
-                config.target.enabled = false;
-                if self == Condition::NlpAdvice {
-                    config.noise.artificial_states = 0;
-                    config.credit.contrast = 0.0;
-                }
-            }
-            EnvKind::Reach => {
-                if self == Condition::NlpAdvice {
-                    config.target.enabled = false;
-                }
-            }
+        config.target.enabled = false;
+        if env == EnvKind::MountainCar && self == Condition::NlpAdvice {
+            config.noise.artificial_states = 0;
+            config.credit.contrast = 0.0;
         }
         config
     }
@@ -964,7 +952,7 @@ mod tests {
     }
 
     #[test]
-    fn the_arm_preset_changes_credit_exploration_inputs_width_and_following_only() {
+    fn the_arm_preset_changes_credit_exploration_inputs_width_following_and_the_target_only() {
         let arm = Condition::Nlp.learner_preset(EnvKind::Reach);
         arm.validate().unwrap();
         assert_eq!(arm.credit.window, CreditWindow::Time);
@@ -980,6 +968,8 @@ mod tests {
         back.evaluation_average_tau = 0.0;
         back.network.inputs.clear();
         back.network.hidden_layers = vec![64, 64];
+        assert!(!arm.target.enabled);
+        back.target.enabled = true;
         assert_eq!(
             (arm.advice.follow_steps, arm.advice.credit_seconds),
             (0, 0.5)
@@ -993,12 +983,7 @@ mod tests {
         assert!(advising.advice.enabled);
         assert_eq!(advising.advice.follow_steps, 0);
         assert!(!advising.target.enabled);
-        assert!(
-            Condition::NlpPauses
-                .learner_preset(EnvKind::Reach)
-                .target
-                .enabled
-        );
+        assert_eq!(Condition::NlpPauses.learner_preset(EnvKind::Reach), arm);
         let car = Condition::NlpAdvice.learner_preset(EnvKind::MountainCar);
         assert_eq!(
             (car.advice.follow_steps, car.advice.credit_seconds),

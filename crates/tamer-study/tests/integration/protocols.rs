@@ -60,10 +60,10 @@ fn tuned_protocols_follow_section_iv_with_the_tuned_learners() {
             p.learner_for(Condition::DeepTamer).noise.artificial_states,
             0
         );
-        // The tuned MountainCar presets train speech without the target network.
-        assert_eq!(
-            p.learner_for(Condition::NlpPauses).target.enabled,
-            env.id() == "reach"
+        // The tuned presets train speech without the target network.
+        assert!(
+            !p.learner_for(Condition::NlpPauses).target.enabled,
+            "{file}"
         );
         // Practice on MountainCar makes a tenth of its moves at random; the arm's
         // preset already makes half.
